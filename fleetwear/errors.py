@@ -1,0 +1,31 @@
+"""User-facing errors: the CLI prints them as one line and exits with code 2."""
+
+
+class UserInputError(ValueError):
+    """Bad input from a user (option, config key, file); never shown as a traceback."""
+
+    def __init__(self, where: str, value, expected: str):
+        self.where, self.value, self.expected = where, value, expected
+        super().__init__(f"{where}: got {value!r}, expected {expected}")
+
+
+def require_positive(where: str, value) -> float:
+    """Return ``value`` as float if it is a finite number > 0, else raise UserInputError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UserInputError(where, value, "a positive number") from None
+    if not (v > 0 and v < float("inf")):  # also rejects NaN
+        raise UserInputError(where, value, "a finite number > 0")
+    return v
+
+
+def require_nonnegative(where: str, value) -> float:
+    """Return ``value`` as float if it is a finite number >= 0, else raise UserInputError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UserInputError(where, value, "a number >= 0") from None
+    if not (v >= 0 and v < float("inf")):
+        raise UserInputError(where, value, "a finite number >= 0")
+    return v

@@ -1,0 +1,200 @@
+"""Named parameter sets (presets) of the wheel-rail model, loaded from TOML.
+
+A preset is an immutable :class:`WheelRailParameters`. Units are in the field names.
+The shipped presets are TOML files next to this module:
+
+* ``dong-cao-2022`` – the paper's printed values, verbatim, with every open assumption named;
+* ``dong-cao-2022-calibrated`` – the default: free parameters fitted to the paper's Hopf
+  points and frequency band (``fleetwear calibrate``; see ``docs/model.md``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserInputError
+from ..physics.modal import modal_damping, modal_stiffness
+
+PRESET_DIR = Path(__file__).parent
+DEFAULT_PRESET = "dong-cao-2022-calibrated"
+
+ZDOT_STIFFNESS_CHOICES = ("sigma0", "sigma3")
+
+
+@dataclass(frozen=True)
+class WheelRailParameters:
+    """Parameters of the lateral self-excited wheel model (Dong & Cao 2022, Sections 3-4).
+
+    Per-wheel operating values (speed, load, damping ratio, kd, nd, diameter) are given to
+    the functions separately; the fields named ``*_default`` here are only their defaults.
+    """
+
+    name: str
+    source: str
+    # wheel mode (Section 4.1)
+    modal_mass_kg: float
+    natural_frequency_hz: float
+    damping_ratio_default: float
+    # LuGre (eq. 13)
+    sigma0_n_per_m: float
+    sigma1_n_s_per_m: float
+    sigma2_n_s_per_m: float
+    sigma3_n_per_m: float
+    zdot_stiffness: str  # "sigma0" or "sigma3": which σ multiplies |Vr| z / g in ż
+    stribeck_speed_m_s: float
+    stribeck_exponent: float
+    mu_static: float
+    mu_sliding: float
+    slip_ratio: float  # Vb / V = sin ψ in eq. 6 [-]
+    friction_load_factor: float  # sin ψ in Fm = μm Fz sin ψ [-]
+    # operation (Section 4)
+    wheel_load_n_default: float = 80e3
+    diameter_m_default: float = 0.920
+    beta_reference_speed_kmh: float = 180.0  # β = V / this (see docs/model.md)
+    dynamic_load_coefficient_default: float = 0.0  # kd, eq. 15
+    dynamic_load_ratio_default: float = 1.0  # nd, eq. 15
+    # wear (eqs. 1-3); Kw calibrated to field mean wear (docs/wear.md)
+    wear_coefficient_kg_per_j: float = 0.0
+    wear_density_kg_per_m3: float = 7800.0
+    wear_band_width_m: float = 0.02
+    contact_stiffness_n_per_m: float = 0.0
+    assumptions: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        if self.zdot_stiffness not in ZDOT_STIFFNESS_CHOICES:
+            raise UserInputError(f"preset {self.name!r}: zdot_stiffness", self.zdot_stiffness,
+                                 f"one of {', '.join(ZDOT_STIFFNESS_CHOICES)}")
+        for f in fields(self):
+            if f.type in ("float", float):
+                v = getattr(self, f.name)
+                if not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a finite number")
+                if v < 0:
+                    raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a number >= 0")
+        for f in ("modal_mass_kg", "natural_frequency_hz", "sigma0_n_per_m",
+                  "stribeck_speed_m_s", "stribeck_exponent", "slip_ratio",
+                  "friction_load_factor", "wheel_load_n_default", "diameter_m_default"):
+            if getattr(self, f) <= 0:
+                raise UserInputError(f"preset {self.name!r}: {f}", getattr(self, f), "a number > 0")
+
+    # -- derived quantities -------------------------------------------------------------
+    @property
+    def modal_stiffness_n_per_m(self) -> float:
+        """ks = m (2π fn)² (eq. 20) [N/m]."""
+        return float(modal_stiffness(self.modal_mass_kg, self.natural_frequency_hz))
+
+    @property
+    def bristle_stiffness_zdot_n_per_m(self) -> float:
+        """The σ that enters ż (σ0 or σ3, see ``zdot_stiffness``) [N/m]."""
+        return self.sigma0_n_per_m if self.zdot_stiffness == "sigma0" else self.sigma3_n_per_m
+
+    def modal_damping_n_s_per_m(self, damping_ratio):
+        """cs = 2 ξ sqrt(ks m) (eq. 20) [N·s/m]."""
+        return modal_damping(self.modal_mass_kg, self.natural_frequency_hz, damping_ratio)
+
+    def speed_kmh_from_beta(self, beta):
+        """V [km/h] from the speed ratio β = V / V_ref."""
+        return np.asarray(beta, dtype=float) * self.beta_reference_speed_kmh
+
+    def beta_from_speed_kmh(self, speed_kmh):
+        """β [-] from V [km/h]."""
+        return np.asarray(speed_kmh, dtype=float) / self.beta_reference_speed_kmh
+
+    def replace(self, **changes) -> "WheelRailParameters":
+        """A copy with some fields changed (presets are immutable)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- TOML ---------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["assumptions"] = list(self.assumptions)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "preset") -> "WheelRailParameters":
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            import difflib
+            hint = difflib.get_close_matches(unknown[0], known, n=1)
+            raise UserInputError(f"{where}: {unknown[0]}", data[unknown[0]],
+                                 "a known preset field" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+        missing = [n for n, f in known.items()
+                   if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+                   and n not in data]
+        if missing:
+            raise UserInputError(f"{where}: {missing[0]}", None, "a value (the key is required)")
+        kwargs = {}
+        for name, value in data.items():
+            ftype = known[name].type
+            if name == "assumptions":
+                value = tuple(str(v) for v in value)
+            elif ftype in ("float", float):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise UserInputError(f"{where}: {name}", value, "a number")
+                value = float(value)
+            elif not isinstance(value, str):
+                raise UserInputError(f"{where}: {name}", value, "a string")
+            kwargs[name] = value
+        return cls(**kwargs)
+
+    def to_toml(self) -> str:
+        return dump_toml(self.to_dict())
+
+    def save(self, path) -> None:
+        Path(path).write_text(self.to_toml())
+
+
+def dump_toml(data: dict) -> str:
+    """Serialise a flat dict of str/float/int/bool/list[str] to TOML."""
+    lines = []
+    for key, value in data.items():
+        lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        if not value:
+            return "[]"
+        return "[\n" + "".join(f"  {_toml_value(v)},\n" for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def available_presets() -> dict[str, Path]:
+    """Names of the shipped presets and their files."""
+    return {p.stem: p for p in sorted(PRESET_DIR.glob("*.toml"))}
+
+
+def load_preset_file(path) -> WheelRailParameters:
+    """Load a preset from a TOML file (a user file or a shipped one)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserInputError("preset file", str(path), "an existing TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"preset file {path}", str(exc), "valid TOML") from None
+    return WheelRailParameters.from_dict(data, where=f"preset {path.name}")
+
+
+def load_preset(name_or_path: str = DEFAULT_PRESET) -> WheelRailParameters:
+    """A shipped preset by name, or a preset TOML file by path."""
+    presets = available_presets()
+    if name_or_path in presets:
+        return load_preset_file(presets[name_or_path])
+    if str(name_or_path).endswith(".toml") and Path(name_or_path).exists():
+        return load_preset_file(name_or_path)
+    raise UserInputError("--preset", name_or_path,
+                         f"one of {', '.join(presets)} or a path to a preset .toml file")
