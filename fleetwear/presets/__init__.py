@@ -69,18 +69,20 @@ class WheelRailParameters:
         if self.zdot_stiffness not in ZDOT_STIFFNESS_CHOICES:
             raise UserInputError(f"preset {self.name!r}: zdot_stiffness", self.zdot_stiffness,
                                  f"one of {', '.join(ZDOT_STIFFNESS_CHOICES)}")
+        positive = {"modal_mass_kg", "natural_frequency_hz", "sigma0_n_per_m",
+                    "stribeck_speed_m_s", "stribeck_exponent", "slip_ratio",
+                    "friction_load_factor", "wheel_load_n_default", "diameter_m_default",
+                    "beta_reference_speed_kmh"}
         for f in fields(self):
-            if f.type in ("float", float):
-                v = getattr(self, f.name)
-                if not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a finite number")
-                if v < 0:
-                    raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a number >= 0")
-        for f in ("modal_mass_kg", "natural_frequency_hz", "sigma0_n_per_m",
-                  "stribeck_speed_m_s", "stribeck_exponent", "slip_ratio",
-                  "friction_load_factor", "wheel_load_n_default", "diameter_m_default"):
-            if getattr(self, f) <= 0:
-                raise UserInputError(f"preset {self.name!r}: {f}", getattr(self, f), "a number > 0")
+            if f.type not in ("float", float):
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a finite number")
+            if f.name in positive and v <= 0:
+                raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a number > 0")
+            if v < 0:
+                raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a number >= 0")
 
     # -- derived quantities -------------------------------------------------------------
     @property

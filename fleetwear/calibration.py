@@ -1,0 +1,261 @@
+"""Fit free preset parameters to targets (Hopf points, frequency bands) from a TOML file.
+
+Targets file (see ``configs/calibration-targets.toml``)::
+
+    [free]                      # parameter = [low, high]; log-scaled when high/low > 10
+    sigma0_n_per_m = [1e9, 1e11]
+
+    [[hopf]]                    # a Hopf point of the linear analysis
+    vary = "beta"               # beta | load | damping
+    target = 0.2                # in beta [-], kN or xi [-]
+    tolerance = 0.02
+    load_kn = 80.0              # fixed values of the others (preset defaults if absent)
+
+    [[frequency_band]]          # the critical mode's frequency stays in a band
+    speed_kmh = [250.0, 310.0]
+    band_hz = [578.0, 591.0]
+
+The objective is smooth: a Hopf target's residual is the critical growth rate at the
+target value divided by its slope along the varied parameter (a Newton estimate of the
+root's distance from the target) and by the tolerance; a band's residual is how far the
+frequency leaves the band, over the half-width. After the fit every target is re-checked
+exactly (Hopf points by root finding).
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import qmc
+
+from .errors import UserInputError
+from .physics import stability
+from .physics.wheel import KMH
+from .presets import WheelRailParameters
+
+FREEABLE = (
+    "sigma0_n_per_m", "sigma1_n_s_per_m", "sigma2_n_s_per_m", "slip_ratio",
+    "stribeck_speed_m_s", "stribeck_exponent", "friction_load_factor", "damping_ratio_default",
+    "mu_static", "mu_sliding", "modal_mass_kg", "natural_frequency_hz",
+)
+_UNITS = {"beta": 1.0, "load": 1e3, "damping": 1.0}  # target unit -> SI
+
+
+@dataclass(frozen=True)
+class HopfTarget:
+    vary: str
+    target: float  # in beta [-], kN, or xi [-]
+    tolerance: float
+    beta: float | None = None
+    load_kn: float | None = None
+    damping_ratio: float | None = None
+
+    def label(self) -> str:
+        unit = {"beta": "", "load": " kN", "damping": ""}[self.vary]
+        fixed = ", ".join(f"{k}={v:g}" for k, v in
+                          (("beta", self.beta), ("load_kn", self.load_kn), ("xi", self.damping_ratio))
+                          if v is not None)
+        return f"hopf {self.vary} = {self.target:g}{unit} ± {self.tolerance:g} ({fixed})"
+
+
+@dataclass(frozen=True)
+class BandTarget:
+    speed_kmh: tuple[float, float]
+    band_hz: tuple[float, float]
+    samples: int = 7
+
+    def label(self) -> str:
+        return (f"frequency in {self.band_hz[0]:g}-{self.band_hz[1]:g} Hz over "
+                f"{self.speed_kmh[0]:g}-{self.speed_kmh[1]:g} km/h")
+
+
+@dataclass(frozen=True)
+class Targets:
+    free: dict[str, tuple[float, float]]
+    hopf: tuple[HopfTarget, ...]
+    bands: tuple[BandTarget, ...]
+
+
+def load_targets(path) -> Targets:
+    """Read and validate a targets TOML file; errors name the key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserInputError("--targets", str(path), "an existing TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"--targets {path}", str(exc), "valid TOML") from None
+    where = path.name
+    unknown = set(data) - {"free", "hopf", "frequency_band"}
+    if unknown:
+        k = sorted(unknown)[0]
+        raise UserInputError(f"{where}: {k}", data[k], "one of the sections free, hopf, frequency_band")
+    free = {}
+    for name, bounds in data.get("free", {}).items():
+        if name not in FREEABLE:
+            raise UserInputError(f"{where}: free.{name}", bounds, f"a freeable parameter ({', '.join(FREEABLE)})")
+        if (not isinstance(bounds, list) or len(bounds) != 2
+                or not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
+                or not 0 <= bounds[0] < bounds[1]):
+            raise UserInputError(f"{where}: free.{name}", bounds, "[low, high] with 0 <= low < high")
+        free[name] = (float(bounds[0]), float(bounds[1]))
+    if not free:
+        raise UserInputError(f"{where}: free", None, "at least one parameter to fit")
+    hopf = []
+    for i, t in enumerate(data.get("hopf", [])):
+        key = f"{where}: hopf[{i}]"
+        if t.get("vary") not in _UNITS:
+            raise UserInputError(f"{key}.vary", t.get("vary"), "beta, load or damping")
+        for k in ("target", "tolerance"):
+            if not isinstance(t.get(k), (int, float)) or t[k] <= 0 and k == "tolerance":
+                raise UserInputError(f"{key}.{k}", t.get(k), "a number (tolerance > 0)")
+        extra = set(t) - {"vary", "target", "tolerance", "beta", "load_kn", "damping_ratio"}
+        if extra:
+            raise UserInputError(f"{key}.{sorted(extra)[0]}", t[sorted(extra)[0]],
+                                 "one of vary, target, tolerance, beta, load_kn, damping_ratio")
+        hopf.append(HopfTarget(t["vary"], float(t["target"]), float(t["tolerance"]),
+                               t.get("beta"), t.get("load_kn"), t.get("damping_ratio")))
+    bands = []
+    for i, t in enumerate(data.get("frequency_band", [])):
+        key = f"{where}: frequency_band[{i}]"
+        for k in ("speed_kmh", "band_hz"):
+            v = t.get(k)
+            if not isinstance(v, list) or len(v) != 2 or not 0 < v[0] <= v[1]:
+                raise UserInputError(f"{key}.{k}", v, "[low, high] with 0 < low <= high")
+        bands.append(BandTarget(tuple(map(float, t["speed_kmh"])), tuple(map(float, t["band_hz"]))))
+    if not hopf and not bands:
+        raise UserInputError(f"{where}: hopf", None, "at least one [[hopf]] or [[frequency_band]] target")
+    return Targets(free, tuple(hopf), tuple(bands))
+
+
+def _fixed(params, t: HopfTarget):
+    beta = 1.6 if t.beta is None else t.beta
+    load = params.wheel_load_n_default if t.load_kn is None else t.load_kn * 1e3
+    xi = params.damping_ratio_default if t.damping_ratio is None else t.damping_ratio
+    return beta, load, xi
+
+
+def _growth(params, t: HopfTarget, value):
+    beta, load, xi = _fixed(params, t)
+    if t.vary == "beta":
+        beta = value
+    elif t.vary == "load":
+        load = value * 1e3
+    else:
+        xi = value
+    return stability.growth_rate(params, params.speed_kmh_from_beta(beta) * KMH, load, xi)
+
+
+def residuals(params: WheelRailParameters, targets: Targets) -> np.ndarray:
+    """Smooth, tolerance-scaled residual vector (see module docstring)."""
+    out = []
+    for t in targets.hopf:
+        h = 1e-3 * max(abs(t.target), 1e-2)
+        g0, _ = _growth(params, t, t.target)
+        gp, _ = _growth(params, t, t.target + h)
+        gm, _ = _growth(params, t, t.target - h)
+        slope = (gp - gm) / (2 * h)
+        scale = max(abs(slope), 1e-12 * max(abs(g0), 1.0))
+        out.append(float(np.clip(g0 / scale, -1e3, 1e3)) / t.tolerance)
+    for b in targets.bands:
+        v = np.linspace(*b.speed_kmh, b.samples) * KMH
+        _, f = stability.growth_rate(params, v, params.wheel_load_n_default, params.damping_ratio_default)
+        half = 0.5 * (b.band_hz[1] - b.band_hz[0]) or 1.0
+        out.extend((np.maximum(b.band_hz[0] - f, 0) + np.maximum(f - b.band_hz[1], 0)) / half)
+    return np.asarray(out)
+
+
+@dataclass
+class TargetReport:
+    label: str
+    achieved: float | None
+    residual: float | None  # achieved − target (Hopf), or distance outside the band [Hz]
+    met: bool
+    detail: str
+
+
+def evaluate(params: WheelRailParameters, targets: Targets) -> list[TargetReport]:
+    """Exact check of every target: Hopf points by root finding, bands by sampling."""
+    reports = []
+    for t in targets.hopf:
+        beta, load, xi = _fixed(params, t)
+        lo, hi = {"beta": (0.02, 3.0), "load": (1.0, 300.0), "damping": (0.0, 0.5)}[t.vary]
+        pts = stability.hopf_points(params, t.vary, beta=beta, load_n=load, damping_ratio=xi,
+                                    value_range=(lo * _UNITS[t.vary], hi * _UNITS[t.vary]))
+        vals = [p["value"] / _UNITS[t.vary] for p in pts]
+        if not vals:
+            reports.append(TargetReport(t.label(), None, None, False, "no Hopf point in range"))
+            continue
+        best = min(vals, key=lambda v: abs(v - t.target))
+        res = best - t.target
+        reports.append(TargetReport(t.label(), best, res, abs(res) <= t.tolerance,
+                                    f"all Hopf points: {', '.join(f'{v:.4g}' for v in vals)}"))
+    for b in targets.bands:
+        v = np.linspace(*b.speed_kmh, 4 * b.samples) * KMH
+        _, f = stability.growth_rate(params, v, params.wheel_load_n_default, params.damping_ratio_default)
+        out = float(max(b.band_hz[0] - f.min(), f.max() - b.band_hz[1], 0.0))
+        reports.append(TargetReport(b.label(), None, out, out == 0.0,
+                                    f"linear critical-mode frequency {f.min():.2f}-{f.max():.2f} Hz"))
+    return reports
+
+
+@dataclass
+class CalibrationResult:
+    params: WheelRailParameters
+    reports: list[TargetReport]
+    cost: float
+    starts: int
+
+    @property
+    def all_met(self) -> bool:
+        return all(r.met for r in self.reports)
+
+
+def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: int = 16,
+              seed: int = 0) -> CalibrationResult:
+    """Least-squares fit of ``targets.free`` within bounds, from the preset and a Sobol' set of starts.
+
+    Parameters whose bounds span more than a decade are fitted in log space.
+    """
+    names = list(targets.free)
+    lo = np.array([targets.free[n][0] for n in names])
+    hi = np.array([targets.free[n][1] for n in names])
+    logs = (lo > 0) & (hi / np.where(lo > 0, lo, 1) > 10)
+    to_u = lambda x: np.where(logs, np.log(np.where(logs, x, 1)), x)
+    from_u = lambda u: np.where(logs, np.exp(u), u)
+    ulo, uhi = to_u(lo), to_u(hi)
+
+    def params_at(u):
+        return start.replace(**{n: float(v) for n, v in zip(names, from_u(u))})
+
+    def fun(u):
+        try:
+            return residuals(params_at(u), targets)
+        except (FloatingPointError, ValueError, ZeroDivisionError):
+            return np.full(len(targets.hopf) + 7 * len(targets.bands), 1e3)
+
+    x0 = np.clip(np.array([getattr(start, n) for n in names]), lo, hi)
+    candidates = [to_u(x0)]
+    m = max(int(math.ceil(math.log2(max(starts - 1, 1)))), 0)
+    sob = qmc.Sobol(len(names), scramble=True, seed=seed).random_base2(m)[: max(starts - 1, 1)]
+    candidates += list(ulo + sob * (uhi - ulo))
+    best = None
+    with np.errstate(all="ignore"):
+        for u0 in candidates:
+            u0 = np.clip(u0, ulo + 1e-12 * (uhi - ulo), uhi - 1e-12 * (uhi - ulo))
+            sol = least_squares(fun, u0, bounds=(ulo, uhi), x_scale="jac", max_nfev=400)
+            if best is None or sol.cost < best.cost:
+                best = sol
+            if best.cost < 1e-10:
+                break
+    fitted = params_at(best.x)
+    freed = "; ".join(f"{n} in [{targets.free[n][0]:g}, {targets.free[n][1]:g}]" for n in names)
+    fitted = fitted.replace(
+        name=name,
+        source=f"fleetwear calibrate from preset {start.name!r}; freed: {freed}",
+        assumptions=tuple(start.assumptions) + (f"calibrated: {freed}",))
+    return CalibrationResult(fitted, evaluate(fitted, targets), float(best.cost), len(candidates))

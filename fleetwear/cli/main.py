@@ -1,0 +1,106 @@
+"""The ``fleetwear`` command line. Each subcommand takes ``--json`` and then prints one
+JSON object to stdout. A user's mistake gives one line on stderr and exit code 2."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .. import __version__
+from ..errors import UserInputError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) and exit code 2."""
+
+    def error(self, message):
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.exit(2)
+
+
+def _json_default(o):
+    import numpy as np
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def emit(obj: dict, as_json: bool, text: str | None = None) -> None:
+    """Print ``obj`` as one JSON line, or ``text`` for people."""
+    if as_json:
+        print(json.dumps(obj, default=_json_default, allow_nan=True))
+    else:
+        print(text if text is not None else json.dumps(obj, indent=2, default=_json_default))
+
+
+def _add_operating(p, speed=True):
+    if speed:
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--speed-kmh", type=float, help="train speed V [km/h]")
+        g.add_argument("--beta", type=float, help="speed ratio β = V / 180 km/h [-]")
+    p.add_argument("--load-kn", type=float, help="static wheel load P0 [kN] (preset default)")
+    p.add_argument("--damping-ratio", type=float, help="modal damping ratio ξ [-] (preset default)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ..presets import DEFAULT_PRESET
+    parser = _Parser(prog="fleetwear", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"fleetwear {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def cmd(name, help_):
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
+        return p
+
+    p = cmd("presets", "list the parameter presets and their sources")
+
+    p = cmd("stability", "linear stability of steady sliding at one operating point")
+    p.add_argument("--preset", default=DEFAULT_PRESET)
+    _add_operating(p)
+
+    p = cmd("hopf", "Hopf points along one parameter (linear analysis)")
+    p.add_argument("--preset", default=DEFAULT_PRESET)
+    p.add_argument("--vary", choices=["beta", "load", "damping"], required=True)
+    p.add_argument("--beta", type=float, help="fixed speed ratio when not varied (default 1.6)")
+    p.add_argument("--load-kn", type=float, help="fixed P0 [kN] when not varied")
+    p.add_argument("--damping-ratio", type=float, help="fixed ξ when not varied")
+    p.add_argument("--from", dest="lo", type=float, help="search range start (β, kN or ξ)")
+    p.add_argument("--to", dest="hi", type=float, help="search range end (β, kN or ξ)")
+
+    p = cmd("calibrate", "fit free preset parameters to a TOML file of targets")
+    p.add_argument("--preset", default="dong-cao-2022", help="start preset")
+    p.add_argument("--targets", required=True, help="targets TOML file")
+    p.add_argument("--out", required=True, help="output preset TOML file")
+    p.add_argument("--name", help="name of the new preset (default: the --out file's stem)")
+    p.add_argument("--starts", type=int, default=16, help="number of least-squares starts")
+    p.add_argument("--seed", type=int, default=0)
+
+    p = cmd("demo", "the default study: writes figures into --out")
+    p.add_argument("--out", default="reports")
+    p.add_argument("--preset", default=DEFAULT_PRESET)
+
+    p = cmd("bench", "benchmark the engines (prints JSON)")
+    p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from . import commands
+    try:
+        return int(getattr(commands, "cmd_" + args.command.replace("-", "_"))(args) or 0)
+    except UserInputError as exc:
+        sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("fleetwear: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
