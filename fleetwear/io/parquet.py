@@ -1,0 +1,275 @@
+"""Parquet outputs of the fleet simulator, through pyarrow with explicit schemas.
+
+Two tables:
+
+* :data:`LIFECYCLE_SCHEMA` – one row per wheel and mileage step (the wheel's state at the
+  end of the step);
+* :data:`EVENTS_SCHEMA` – one row per maintenance event (reprofile or replacement).
+
+:class:`LifecycleWriter` writes either of them one row group per :meth:`~LifecycleWriter.write`
+call, so memory stays flat however long the horizon is. It writes to a hidden temporary
+file in the target directory and renames it onto ``path`` only when the ``with`` block
+ends without an exception: a run that fails leaves no half-written file (and an older
+file at ``path`` untouched).
+
+File metadata (key-value, UTF-8 strings): ``fleetwear.config`` (the fleet TOML text),
+``fleetwear.version``, ``fleetwear.seed`` and whatever else the caller passes. Read it
+back with :func:`read_metadata`.
+
+Columns (units in the names; ``level`` is dB re 1 µm, EN 15610 / ISO 3095)
+-------------------------------------------------------------------------
+lifecycle: ``wheel_id`` int32, ``step`` int32 (0-based mileage step), ``distance_km``
+(total distance of the wheel, including earlier reprofiling cycles),
+``distance_since_reprofile_km``, ``diameter_mm``, ``speed_kmh``, ``load_kn``,
+``damping_ratio`` float64, ``self_excited`` bool, ``frequency_hz`` (NaN when not
+self-excited), ``dominant_order`` int16, ``polygon_amplitude_um``, ``polygon_level_db``,
+``mean_wear_mm`` (mean radial wear in the step) float64, ``event`` dictionary
+(:data:`EVENT_VALUES`), ``order_levels_db`` fixed-size list<float32>[40] (orders 1-40).
+
+events: ``wheel_id`` int32, ``step`` int32, ``distance_km`` float64, ``event`` dictionary,
+``diameter_before_mm``, ``diameter_after_mm``, ``polygon_level_db`` float64, ``reason``
+dictionary (:data:`REASON_VALUES`).
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+N_ORDER_LEVELS = 40
+"""Length of ``order_levels_db``: orders 1 .. 40 (``fleetwear.fleet.MAX_ORDER``)."""
+
+EVENT_VALUES = ("none", "reprofile", "replace")
+"""Dictionary of the ``event`` column; integer codes index this tuple."""
+
+REASON_VALUES = ("interval", "threshold", "scrap")
+"""Dictionary of the ``reason`` column; integer codes index this tuple."""
+
+_DICT_TYPE = pa.dictionary(pa.int8(), pa.string())
+_DICTIONARIES = {"event": EVENT_VALUES, "reason": REASON_VALUES}
+
+
+def _f(name, type_):
+    return pa.field(name, type_, nullable=False)
+
+
+LIFECYCLE_SCHEMA = pa.schema([
+    _f("wheel_id", pa.int32()),
+    _f("step", pa.int32()),
+    _f("distance_km", pa.float64()),
+    _f("distance_since_reprofile_km", pa.float64()),
+    _f("diameter_mm", pa.float64()),
+    _f("speed_kmh", pa.float64()),
+    _f("load_kn", pa.float64()),
+    _f("damping_ratio", pa.float64()),
+    _f("self_excited", pa.bool_()),
+    _f("frequency_hz", pa.float64()),
+    _f("dominant_order", pa.int16()),
+    _f("polygon_amplitude_um", pa.float64()),
+    _f("polygon_level_db", pa.float64()),
+    _f("mean_wear_mm", pa.float64()),
+    _f("event", _DICT_TYPE),
+    _f("order_levels_db", pa.list_(pa.float32(), N_ORDER_LEVELS)),
+])
+"""One row per wheel and step."""
+
+EVENTS_SCHEMA = pa.schema([
+    _f("wheel_id", pa.int32()),
+    _f("step", pa.int32()),
+    _f("distance_km", pa.float64()),
+    _f("event", _DICT_TYPE),
+    _f("diameter_before_mm", pa.float64()),
+    _f("diameter_after_mm", pa.float64()),
+    _f("polygon_level_db", pa.float64()),
+    _f("reason", _DICT_TYPE),
+])
+"""One row per reprofiling or replacement."""
+
+REQUIRED_METADATA = ("fleetwear.config", "fleetwear.seed")
+
+
+def _column(field: pa.Field, values, n_rows: int | None) -> pa.Array:
+    """Convert one column to ``field.type``, strictly (no silent overflow, no nulls)."""
+    name, t = field.name, field.type
+    if isinstance(values, (pa.Array, pa.ChunkedArray)):
+        arr = values.combine_chunks() if isinstance(values, pa.ChunkedArray) else values
+        if not arr.type.equals(t):
+            arr = arr.cast(t)
+    elif pa.types.is_dictionary(t):
+        dictionary = _DICTIONARIES[name]
+        v = np.asarray(values)
+        if v.dtype.kind in "iu":
+            codes = v.astype(np.int64)
+            bad = (codes < 0) | (codes >= len(dictionary))
+        else:
+            lookup = {s: i for i, s in enumerate(dictionary)}
+            flat = v.astype(str).ravel()
+            codes = np.fromiter((lookup.get(s, -1) for s in flat), dtype=np.int64, count=flat.size)
+            bad = codes < 0
+        if bad.any():
+            raise ValueError(f"column {name!r}: {v.ravel()[np.argmax(bad.ravel())]!r} is not one of "
+                             f"{dictionary} (or their integer codes)")
+        arr = pa.DictionaryArray.from_arrays(pa.array(codes.astype(np.int8), type=pa.int8()),
+                                             pa.array(dictionary, type=pa.string()))
+    elif pa.types.is_fixed_size_list(t):
+        size = t.list_size
+        v = np.asarray(values, dtype=np.float32)
+        if v.ndim != 2 or v.shape[1] != size:
+            raise ValueError(f"column {name!r}: shape {v.shape}, expected (rows, {size})")
+        arr = pa.FixedSizeListArray.from_arrays(pa.array(v.ravel(), type=t.value_type), size)
+    else:
+        v = np.asarray(values)
+        if v.ndim != 1:
+            raise ValueError(f"column {name!r}: shape {v.shape}, expected (rows,)")
+        if pa.types.is_integer(t) and v.dtype.kind == "f":
+            if not np.all(np.isfinite(v) & (v == np.round(v))):
+                raise ValueError(f"column {name!r}: non-integer values for {t}")
+            v = v.astype(np.int64)
+        try:
+            arr = pa.array(v, type=t)  # safe cast: overflow raises
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+            raise ValueError(f"column {name!r}: {exc}") from None
+    if arr.null_count:
+        raise ValueError(f"column {name!r}: {arr.null_count} nulls in a non-nullable column")
+    if n_rows is not None and len(arr) != n_rows:
+        raise ValueError(f"column {name!r}: {len(arr)} rows, expected {n_rows} like the first column")
+    return arr
+
+
+def to_table(columns: dict, schema: pa.Schema) -> pa.Table:
+    """A :class:`pyarrow.Table` of ``schema`` from a dict of NumPy arrays (or pyarrow arrays).
+
+    Every schema column must be present and no other. ``event``/``reason`` take strings
+    or integer codes into :data:`EVENT_VALUES` / :data:`REASON_VALUES`; ``order_levels_db``
+    takes a (rows, 40) array.
+    """
+    missing = [f.name for f in schema if f.name not in columns]
+    extra = [k for k in columns if k not in schema.names]
+    if missing or extra:
+        raise ValueError(f"columns do not match the schema: missing {missing}, unexpected {extra}")
+    arrays, n = [], None
+    for f in schema:
+        a = _column(f, columns[f.name], n)
+        n = len(a)
+        arrays.append(a)
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _encode_metadata(metadata: dict) -> dict[bytes, bytes]:
+    out = {}
+    for k, v in metadata.items():
+        if isinstance(v, bytes):
+            b = v
+        elif isinstance(v, str):
+            b = v.encode("utf-8")
+        else:
+            b = json.dumps(v, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)).encode()
+        out[str(k).encode("utf-8")] = b
+    return out
+
+
+class LifecycleWriter:
+    """Write a Parquet file of ``schema`` one row group per :meth:`write`, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Final file. Its directory must exist.
+    schema : pyarrow.Schema
+        :data:`LIFECYCLE_SCHEMA`, :data:`EVENTS_SCHEMA` or another explicit schema.
+    metadata : dict, optional
+        File metadata; str values are stored as they are, bytes raw, anything else as
+        JSON. Merged over ``config.parquet_metadata()``; ``fleetwear.version`` is always
+        set. ``fleetwear.config`` and ``fleetwear.seed`` are required (from ``config`` or
+        here).
+    config : FleetConfig, optional
+        Supplies ``fleetwear.config`` (the TOML text), ``fleetwear.seed`` and the rest of
+        its :meth:`~fleetwear.fleet.FleetConfig.parquet_metadata`.
+    compression : str, default "zstd"
+
+    Use as a context manager::
+
+        with LifecycleWriter(out, LIFECYCLE_SCHEMA, config=cfg) as w:
+            for step in ...:
+                w.write({"wheel_id": ..., ...})
+
+    The file appears at ``path`` only when the block ends normally; on an exception the
+    temporary file is removed and the exception propagates.
+    """
+
+    def __init__(self, path, schema: pa.Schema, metadata: dict | None = None, *, config=None,
+                 compression: str = "zstd"):
+        from .. import __version__
+        self.path = Path(path)
+        merged = dict(config.parquet_metadata()) if config is not None else {}
+        merged.update(metadata or {})
+        merged["fleetwear.version"] = __version__
+        missing = [k for k in REQUIRED_METADATA if k not in merged]
+        if missing:
+            raise ValueError(f"LifecycleWriter needs the metadata {missing} (pass config=... or "
+                             "metadata={...})")
+        self.schema = schema.with_metadata(_encode_metadata(merged))
+        self.compression = compression
+        self.row_groups = 0
+        self.rows = 0
+        self._writer = None
+        self._tmp = None
+        self._closed = False
+
+    def __enter__(self) -> "LifecycleWriter":
+        if self._writer is not None or self._closed:
+            raise RuntimeError("a LifecycleWriter can be entered only once")
+        if not self.path.parent.is_dir():
+            raise FileNotFoundError(f"directory {str(self.path.parent)!r} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
+                                   dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        try:
+            self._writer = pq.ParquetWriter(str(self._tmp), self.schema,
+                                            compression=self.compression)
+        except BaseException:
+            self._tmp.unlink(missing_ok=True)
+            raise
+        return self
+
+    def write(self, columns: dict) -> None:
+        """Append one row group (all schema columns, equal lengths; see :func:`to_table`).
+        A call with zero rows writes nothing."""
+        if self._writer is None:
+            raise RuntimeError("LifecycleWriter.write outside its `with` block")
+        table = to_table(columns, self.schema)
+        if table.num_rows == 0:
+            return
+        self._writer.write_table(table, row_group_size=table.num_rows)
+        self.row_groups += 1
+        self.rows += table.num_rows
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        writer, self._writer, self._closed = self._writer, None, True
+        try:
+            writer.close()
+            if exc_type is None:
+                os.replace(self._tmp, self.path)
+        finally:
+            if self._tmp.exists():
+                self._tmp.unlink()
+        return False
+
+
+def read_metadata(path) -> dict:
+    """File metadata of a fleetwear Parquet file as ``{str: str}`` (pyarrow's own
+    ``ARROW:schema`` key left out), with ``fleetwear.seed`` as an int."""
+    raw = pq.read_metadata(str(path)).metadata or {}
+    out = {k.decode("utf-8"): v.decode("utf-8") for k, v in raw.items() if k != b"ARROW:schema"}
+    if "fleetwear.seed" in out:
+        try:
+            out["fleetwear.seed"] = int(out["fleetwear.seed"])
+        except ValueError:
+            pass
+    return out

@@ -1,0 +1,352 @@
+"""Fleet config: the shipped files load, and every bad input names its key path."""
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from fleetwear.errors import UserInputError
+from fleetwear.fleet import (ASSUMED_DEFAULTS, MAX_ORDER, Distribution, FleetConfig, load_config,
+                             parse_config, parse_distribution)
+from fleetwear.presets import load_preset
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = sorted((ROOT / "configs").glob("crh3-*.toml"))
+
+BASE = """\
+name = "t"
+[fleet]
+wheels = 100
+new_diameter_mm = 920.0
+scrap_diameter_mm = 830.0
+initial_diameter_mm = {dist = "uniform", low = 830.0, high = 920.0}
+load_n = {dist = "normal", mean = 75e3, sd = 4e3, low = 65e3, high = 85e3}
+damping_ratio = {dist = "normal", mean = 0.0765, sd = 0.004, low = 0.05, high = 0.11}
+[operation]
+daily_km = {dist = "uniform", low = 1500.0, high = 2500.0}
+route_shares = {beijing-shanghai = 0.7, wuhan-guangzhou = 0.3}
+[operation.routes.beijing-shanghai]
+speeds_kmh = [300.0, 250.0]
+shares = [0.85, 0.15]
+speed_sd_kmh = 3.0
+[operation.routes.wuhan-guangzhou]
+speeds_kmh = [300.0]
+[maintenance]
+interval_km = 250000.0
+[physics]
+preset = "dong-cao-2022-calibrated"
+overrides = {}
+[run]
+horizon_km = 600000.0
+step_km = 10000.0
+seed = 1
+"""
+
+
+def bad(old, new, base=BASE):
+    """BASE with ``old`` replaced by ``new`` (which must occur exactly once)."""
+    assert base.count(old) == 1, old
+    return base.replace(old, new)
+
+
+def error_of(text) -> UserInputError:
+    with pytest.raises(UserInputError) as info:
+        parse_config(text)
+    return info.value
+
+
+# -- good files --------------------------------------------------------------------------
+
+def test_shipped_configs_exist():
+    names = {p.stem for p in SHIPPED}
+    assert {"crh3-fleet", "crh3-speed-variation", "crh3-high-damping",
+            "crh3-threshold-policy"} <= names
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_config_loads(path):
+    cfg = load_config(path)
+    assert isinstance(cfg, FleetConfig)
+    assert cfg.name == path.stem
+    assert cfg.toml_text == path.read_text()
+    assert cfg.source == str(path)
+    assert cfg.maintenance.interval_km is not None or cfg.maintenance.threshold_db is not None
+    # unsourced reprofiling choices must be labelled
+    labels = cfg.assumption_labels
+    if cfg.maintenance.interval_km is not None:
+        assert "maintenance.interval_km" in labels
+    if cfg.maintenance.threshold_db is not None:
+        assert "maintenance.threshold_db" in labels
+    assert cfg.fleet.wheels == cfg.fleet.trainsets * cfg.fleet.wheels_per_trainset
+    assert sum(cfg.operation.route_shares) == pytest.approx(1.0)
+    assert cfg.run.step_km <= cfg.run.horizon_km
+
+
+def test_default_fleet_values():
+    cfg = load_config(ROOT / "configs" / "crh3-fleet.toml")
+    assert cfg.fleet.new_diameter_mm == 920.0 and cfg.fleet.scrap_diameter_mm == 830.0
+    assert cfg.fleet.load_n.mean == 80e3
+    assert cfg.fleet.damping_ratio.mean == pytest.approx(0.0765)
+    assert sorted({s for r in cfg.operation.routes for s in r.speeds_kmh}) == [250.0, 300.0]
+    assert cfg.fleet.wheels <= 2000 and cfg.run.horizon_km <= 1e6
+    assert cfg.physics.parameters == load_preset("dong-cao-2022-calibrated")
+
+
+def test_variants_differ_as_named():
+    load = lambda n: load_config(ROOT / "configs" / f"{n}.toml")  # noqa: E731
+    assert load("crh3-high-damping").fleet.damping_ratio.mean == pytest.approx(0.085)
+    assert len(load("crh3-speed-variation").operation.route("main").speeds_kmh) > 1
+    thr = load("crh3-threshold-policy").maintenance
+    assert thr.interval_km is None and thr.threshold_db is not None
+
+
+def test_base_parses_with_values():
+    cfg = parse_config(BASE)
+    assert cfg.operation.route_names == ("beijing-shanghai", "wuhan-guangzhou")
+    assert cfg.operation.route_shares == pytest.approx((0.7, 0.3))
+    assert cfg.operation.route("beijing-shanghai").shares == pytest.approx((0.85, 0.15))
+    assert cfg.operation.route("wuhan-guangzhou").shares == (1.0,)
+    assert cfg.fleet.cars_per_trainset == 8 and cfg.fleet.trainsets == 2  # ceil(100 / 64)
+    assert cfg.maintenance.threshold_orders == (10, 30)
+    assert cfg.maintenance.replacement_diameter_mm == 920.0
+    assert "fleet.cars_per_trainset" in cfg.assumed_defaults_used
+    assert "operation.routes.<route>.speed_sd_kmh" in cfg.assumed_defaults_used
+
+
+def test_minimal_file_uses_defaults():
+    cfg = parse_config("[fleet]\nwheels = 10\n[maintenance]\ninterval_km = 1e5\n", name="mini")
+    assert cfg.name == "mini"
+    assert cfg.operation.route_names == ("main",)
+    assert cfg.operation.routes[0].speeds_kmh == (300.0,)
+    assert cfg.fleet.load_n.mean == 80e3  # preset P0
+    assert cfg.fleet.damping_ratio.mean == pytest.approx(0.0765)
+    assumed = {a.key for a in ASSUMED_DEFAULTS}
+    assert set(cfg.assumed_defaults_used) <= assumed
+    assert {"fleet.load_n", "operation.daily_km", "run.horizon_km"} <= set(cfg.assumed_defaults_used)
+
+
+def test_initial_new_and_layout():
+    cfg = parse_config(bad('wheels = 100', 'trainsets = 3\ncars_per_trainset = 4\nwheels_per_car = 8')
+                       .replace('initial_diameter_mm = {dist = "uniform", low = 830.0, high = 920.0}',
+                                'initial_diameter_mm = "new"'))
+    assert cfg.fleet.wheels == 96 and cfg.fleet.trainsets == 3
+    assert cfg.fleet.initial_diameter_mm == Distribution.fixed(920.0)
+
+
+def test_horizon_years():
+    cfg = parse_config(bad("horizon_km = 600000.0", "horizon_years = 2"))
+    assert cfg.run.horizon_years == 2
+    assert cfg.run.horizon_km == pytest.approx(2 * 365 * 2000.0)
+
+
+def test_overrides_and_preset_overrides():
+    cfg = parse_config(bad("overrides = {}", "overrides = {damping_ratio_default = 0.08}"))
+    assert cfg.physics.parameters.damping_ratio_default == 0.08
+    assert cfg.physics.overrides == (("damping_ratio_default", 0.08),)
+    assert any("physics.overrides" in a for a in cfg.physics.parameters.assumptions)
+    o = cfg.with_overrides(wheels=130, horizon_km=1e5, seed=7, threads=3)
+    assert o.fleet.wheels == 130 and o.fleet.trainsets == 3
+    assert (o.run.horizon_km, o.run.seed, o.run.threads) == (1e5, 7, 3)
+    assert o.run.horizon_years is None
+    assert dict(o.overrides) == {"fleet.wheels": 130, "run.horizon_km": 1e5, "run.seed": 7,
+                                 "run.threads": 3}
+    assert cfg.fleet.wheels == 100  # the original is unchanged
+    assert o.parquet_metadata()["fleetwear.seed"] == "7"
+    assert cfg.with_overrides() == cfg
+
+
+@pytest.mark.parametrize("kw, where", [({"wheels": 0}, "--wheels"), ({"seed": -1}, "--seed"),
+                                       ({"threads": 1.5}, "--threads"),
+                                       ({"horizon_km": -5}, "--horizon-km"),
+                                       ({"horizon_km": 10.0}, "--horizon-km")])
+def test_bad_cli_overrides(kw, where):
+    with pytest.raises(UserInputError) as info:
+        parse_config(BASE).with_overrides(**kw)
+    assert info.value.where == where
+
+
+# -- bad files ---------------------------------------------------------------------------
+
+CASES = [
+    # unknown keys, with did-you-mean
+    ("unknown top key", "[run]", "[runn]\n[run]", "runn", "did you mean 'run'"),
+    ("unknown fleet key", "wheels = 100", "wheels = 100\nwheel_count = 3", "fleet.wheel_count", "did you mean"),
+    ("misspelt fleet key", "new_diameter_mm = 920.0", "new_diameter = 920.0", "fleet.new_diameter",
+     "did you mean 'new_diameter_mm'"),
+    ("unknown route key", "speed_sd_kmh = 3.0", "speed_sd = 3.0",
+     "operation.routes.beijing-shanghai.speed_sd", "did you mean 'speed_sd_kmh'"),
+    ("unknown dist key", "sd = 4e3, low = 65e3", "sdev = 4e3, low = 65e3", "fleet.load_n.sdev",
+     "did you mean 'sd'"),
+    ("unknown maintenance key", "interval_km = 250000.0", "interval_km = 250000.0\ninterval = 3",
+     "maintenance.interval", "did you mean 'interval_km'"),
+    ("unknown run key", "seed = 1", "sead = 1", "run.sead", "did you mean 'seed'"),
+    # wrong types
+    ("wheels as text", "wheels = 100", 'wheels = "100"', "fleet.wheels", "an integer"),
+    ("wheels fractional", "wheels = 100", "wheels = 100.5", "fleet.wheels", "an integer"),
+    ("diameter as bool", "new_diameter_mm = 920.0", "new_diameter_mm = true", "fleet.new_diameter_mm",
+     "a number"),
+    ("speeds not a list", "speeds_kmh = [300.0, 250.0]", "speeds_kmh = 300.0",
+     "operation.routes.beijing-shanghai.speeds_kmh", "a list"),
+    ("distribution as text", 'load_n = {dist = "normal", mean = 75e3, sd = 4e3, low = 65e3, high = 85e3}',
+     'load_n = "heavy"', "fleet.load_n", "a distribution"),
+    ("bad dist kind", 'dist = "normal", mean = 75e3', 'dist = "gaussian", mean = 75e3', "fleet.load_n.dist",
+     "one of fixed"),
+    ("feedback not bool", 'overrides = {}', 'overrides = {}\ncontact_feedback = "yes"',
+     "physics.contact_feedback", "true or false"),
+    ("assumption not text", "[run]", "[assumptions]\nx = 3\n[run]", "assumptions.x", "a string"),
+    # negative / zero
+    ("zero wheels", "wheels = 100", "wheels = 0", "fleet.wheels", ">= 1"),
+    ("negative step", "step_km = 10000.0", "step_km = -10.0", "run.step_km", "> 0"),
+    ("zero interval", "interval_km = 250000.0", "interval_km = 0.0", "maintenance.interval_km", "> 0"),
+    ("negative speed", "speeds_kmh = [300.0, 250.0]", "speeds_kmh = [300.0, -250.0]",
+     "operation.routes.beijing-shanghai.speeds_kmh[1]", "> 0"),
+    ("negative speed sd", "speed_sd_kmh = 3.0", "speed_sd_kmh = -3.0",
+     "operation.routes.beijing-shanghai.speed_sd_kmh", ">= 0"),
+    ("zero sd", "sd = 4e3, low = 65e3", "sd = 0.0, low = 65e3", "fleet.load_n.sd", "> 0"),
+    ("negative load", "mean = 75e3, sd = 4e3, low = 65e3", "mean = 75e3, sd = 4e3, low = -65e3",
+     "fleet.load_n.low", "wheel loads > 0"),
+    ("untruncated normal load", 'sd = 4e3, low = 65e3, high = 85e3}', 'sd = 4e3}', "fleet.load_n",
+     "set a truncation 'low'"),
+    ("damping above 1", "mean = 0.0765, sd = 0.004, low = 0.05, high = 0.11",
+     "mean = 0.0765, sd = 0.004, low = 0.05, high = 1.5", "fleet.damping_ratio.high", "(0, 1)"),
+    ("zero daily km", 'daily_km = {dist = "uniform", low = 1500.0', 'daily_km = {dist = "uniform", low = 0.0',
+     "operation.daily_km.low", "> 0 km"),
+    ("negative seed", "seed = 1", "seed = -1", "run.seed", ">= 0"),
+    ("negative margin", "interval_km = 250000.0", "interval_km = 250000.0\ncut_margin_mm = -0.1",
+     "maintenance.cut_margin_mm", ">= 0"),
+    # shares
+    ("speed shares", "shares = [0.85, 0.15]", "shares = [0.8, 0.15]",
+     "operation.routes.beijing-shanghai.shares", "sum to 1"),
+    ("speed shares length", "shares = [0.85, 0.15]", "shares = [1.0]",
+     "operation.routes.beijing-shanghai.shares", "2 shares"),
+    ("negative speed share", "shares = [0.85, 0.15]", "shares = [1.15, -0.15]",
+     "operation.routes.beijing-shanghai.shares[1]", ">= 0"),
+    ("route shares", "wuhan-guangzhou = 0.3}", "wuhan-guangzhou = 0.4}", "operation.route_shares",
+     "sum to 1"),
+    ("route shares missing", "route_shares = {beijing-shanghai = 0.7, wuhan-guangzhou = 0.3}\n", "",
+     "operation.route_shares", "a table of route shares"),
+    ("choice shares", "initial_diameter_mm = {dist = \"uniform\", low = 830.0, high = 920.0}",
+     "initial_diameter_mm = {dist = \"choice\", values = [915.0, 875.0], shares = [0.5, 0.4]}",
+     "fleet.initial_diameter_mm.shares", "sum to 1"),
+    # diameters
+    ("scrap at new", "scrap_diameter_mm = 830.0", "scrap_diameter_mm = 920.0", "fleet.scrap_diameter_mm",
+     "below fleet.new_diameter_mm"),
+    ("scrap above new", "scrap_diameter_mm = 830.0", "scrap_diameter_mm = 950.0", "fleet.scrap_diameter_mm",
+     "below fleet.new_diameter_mm"),
+    ("diameter in metres", "new_diameter_mm = 920.0", "new_diameter_mm = 0.92", "fleet.new_diameter_mm",
+     "600-1300 mm"),
+    ("initial below scrap", "low = 830.0, high = 920.0", "low = 800.0, high = 920.0",
+     "fleet.initial_diameter_mm.low", "[830, 920] mm"),
+    ("replacement below scrap", "interval_km = 250000.0", "interval_km = 250000.0\nreplacement_diameter_mm = 820.0",
+     "maintenance.replacement_diameter_mm", "above fleet.scrap_diameter_mm"),
+    # routes
+    ("unknown route", "wuhan-guangzhou = 0.3}", "wuhan-guangzou = 0.3}", "operation.route_shares.wuhan-guangzou",
+     "did you mean 'wuhan-guangzhou'"),
+    ("route without speeds", "[operation.routes.wuhan-guangzhou]\nspeeds_kmh = [300.0]",
+     "[operation.routes.wuhan-guangzhou]\nspeed_sd_kmh = 1.0", "operation.routes.wuhan-guangzhou.speeds_kmh",
+     "cruise speeds"),
+    # preset
+    ("unknown preset", 'preset = "dong-cao-2022-calibrated"', 'preset = "dong-cao-2022-calibrate"',
+     "physics.preset", "did you mean 'dong-cao-2022-calibrated'"),
+    ("unknown override", "overrides = {}", "overrides = {modal_mass = 300.0}", "physics.overrides.modal_mass",
+     "did you mean 'modal_mass_kg'"),
+    ("non-numeric override field", "overrides = {}", 'overrides = {name = "x"}', "physics.overrides.name",
+     "a numeric preset field"),
+    ("override wrong type", "overrides = {}", 'overrides = {modal_mass_kg = "heavy"}',
+     "physics.overrides.modal_mass_kg", "a number"),
+    ("override invalid value", "overrides = {}", "overrides = {modal_mass_kg = -1.0}",
+     "physics.overrides.modal_mass_kg", "> 0"),
+    ("override invalid choice", "overrides = {}", 'overrides = {zdot_stiffness = "sigma9"}',
+     "physics.overrides.zdot_stiffness", "sigma0"),
+    # maintenance / run
+    ("no maintenance policy", "[maintenance]\ninterval_km = 250000.0", "[maintenance]", "maintenance",
+     "at least one of maintenance.interval_km"),
+    ("threshold orders", "interval_km = 250000.0", "interval_km = 250000.0\nthreshold_orders = [30, 10]",
+     "maintenance.threshold_orders", "low <= high"),
+    ("threshold orders too high", "interval_km = 250000.0",
+     "interval_km = 250000.0\nthreshold_orders = [10, 60]", "maintenance.threshold_orders",
+     f"<= {MAX_ORDER}"),
+    ("step above interval", "step_km = 10000.0", "step_km = 300000.0", "run.step_km",
+     "maintenance.interval_km"),
+    ("both horizons", "horizon_km = 600000.0", "horizon_km = 600000.0\nhorizon_years = 3",
+     "run.horizon_years", "not both"),
+    ("wheels and layout disagree", "wheels = 100", "wheels = 100\ntrainsets = 2", "fleet.wheels",
+     "= 128"),
+    ("uniform low = high", "low = 1500.0, high = 2500.0", "low = 1500.0, high = 1500.0",
+     "operation.daily_km.high", "fixed"),
+    ("missing dist param", "low = 1500.0, high = 2500.0", "low = 1500.0", "operation.daily_km.high",
+     "needs low, high"),
+    ("truncation in the far tail", "sd = 4e3, low = 65e3, high = 85e3", "sd = 4e3, low = 200e3, high = 300e3",
+     "fleet.load_n", "tail"),
+]
+
+
+@pytest.mark.parametrize("old, new, where, fragment", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input(old, new, where, fragment):
+    err = error_of(bad(old, new))
+    assert err.where == where, str(err)
+    assert fragment in str(err), str(err)
+    assert str(err).startswith(f"{where}: got ")
+
+
+def test_section_not_a_table():
+    err = error_of('fleet = 3\n')
+    assert (err.where, err.expected) == ("fleet", "a table")
+
+
+def test_error_message_has_value_and_expectation():
+    err = error_of(bad("shares = [0.85, 0.15]", "shares = [0.8, 0.15]"))
+    assert str(err) == ("operation.routes.beijing-shanghai.shares: got [0.8, 0.15], expected shares "
+                        "that sum to 1 (they sum to 0.95; tolerance 1e-06)")
+
+
+def test_share_tolerance():
+    ok = parse_config(bad("shares = [0.85, 0.15]", "shares = [0.8500004, 0.15]"))
+    assert sum(ok.operation.route("beijing-shanghai").shares) == pytest.approx(1.0, abs=1e-15)
+    error_of(bad("shares = [0.85, 0.15]", "shares = [0.850002, 0.15]"))
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(UserInputError, match="config file"):
+        load_config(tmp_path / "missing.toml")
+    p = tmp_path / "broken.toml"
+    p.write_text("[fleet\nwheels = 3\n")
+    with pytest.raises(UserInputError, match="valid TOML"):
+        load_config(p)
+
+
+def test_preset_path_relative_to_config(tmp_path):
+    (tmp_path / "my.toml").write_text(load_preset("dong-cao-2022").replace(name="mine").to_toml())
+    p = tmp_path / "fleet.toml"
+    p.write_text(bad('preset = "dong-cao-2022-calibrated"', 'preset = "my.toml"'))
+    cfg = load_config(p)
+    assert cfg.physics.parameters.name == "mine"
+    assert cfg.name == "t"
+
+
+# -- distributions and the assumption list ----------------------------------------------
+
+def test_parse_distribution_forms():
+    assert parse_distribution(3) == Distribution.fixed(3.0)
+    d = parse_distribution({"dist": "lognormal", "median": 1.0, "sigma": 0.5})
+    assert d.support() == (0.0, math.inf)
+    assert d.expected_value() == pytest.approx(math.exp(0.125))
+    d = parse_distribution({"dist": "normal", "mean": 0.0, "sd": 1.0, "low": 0.0})
+    assert d.expected_value() == pytest.approx(math.sqrt(2 / math.pi))
+    c = parse_distribution({"dist": "choice", "values": [1, 3], "shares": [0.25, 0.75]})
+    assert c.expected_value() == pytest.approx(2.5)
+    assert parse_distribution(c.to_dict()) == c
+
+
+def test_assumed_defaults_documented():
+    doc = (ROOT / "docs" / "config.md").read_text()
+    keys = [a.key for a in ASSUMED_DEFAULTS]
+    assert len(keys) == len(set(keys))
+    for a in ASSUMED_DEFAULTS:
+        assert a.why
+        assert f"`{a.key}`" in doc, a.key
+    # every key the loader accepts appears in the docs
+    src = (ROOT / "fleetwear" / "fleet" / "config.py").read_text()
+    for block in re.findall(r"_check_keys\(\"[a-z]+\", t, \(([^)]*)\)", src):
+        for key in re.findall(r'"([a-z_]+)"', block):
+            assert f"`{key}`" in doc, key

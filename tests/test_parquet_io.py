@@ -1,0 +1,157 @@
+"""Parquet outputs: explicit schemas, metadata, one row group per write, atomic files."""
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import fleetwear
+from fleetwear.fleet import MAX_ORDER, load_config
+from fleetwear.io.parquet import (EVENT_VALUES, EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS,
+                                  LifecycleWriter, read_metadata, to_table)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(ROOT / "configs" / "crh3-fleet.toml")
+
+
+def lifecycle_rows(n, step, rng):
+    return {
+        "wheel_id": np.arange(n, dtype=np.int64),
+        "step": np.full(n, step),
+        "distance_km": np.full(n, 1e4 * (step + 1)),
+        "distance_since_reprofile_km": rng.uniform(0, 2e5, n),
+        "diameter_mm": rng.uniform(830, 920, n),
+        "speed_kmh": rng.normal(300, 3, n),
+        "load_kn": rng.normal(80, 4, n),
+        "damping_ratio": rng.normal(0.0765, 0.004, n),
+        "self_excited": rng.random(n) < 0.3,
+        "frequency_hz": np.where(rng.random(n) < 0.3, 580.0, np.nan),
+        "dominant_order": rng.integers(10, 31, n),
+        "polygon_amplitude_um": rng.uniform(0, 30, n),
+        "polygon_level_db": rng.uniform(-10, 25, n),
+        "mean_wear_mm": rng.uniform(0, 0.06, n),
+        "event": rng.choice(np.array(EVENT_VALUES), n),
+        "order_levels_db": rng.normal(0, 10, (n, N_ORDER_LEVELS)),
+    }
+
+
+def event_rows(n, rng):
+    return {
+        "wheel_id": rng.integers(0, 100, n).astype(np.int32),
+        "step": rng.integers(0, 60, n),
+        "distance_km": rng.uniform(0, 6e5, n),
+        "event": np.array(["reprofile"] * (n - 1) + ["replace"]),
+        "diameter_before_mm": np.full(n, 900.0),
+        "diameter_after_mm": np.full(n, 898.5),
+        "polygon_level_db": np.full(n, 21.0),
+        "reason": np.array([0] * (n - 1) + [2]),  # integer codes into REASON_VALUES
+    }
+
+
+def test_lifecycle_round_trip(tmp_path, cfg):
+    path = tmp_path / "lifecycle.parquet"
+    rng = np.random.default_rng(0)
+    written = [lifecycle_rows(50, s, rng) for s in range(3)]
+    with LifecycleWriter(path, LIFECYCLE_SCHEMA, {"fleetwear.run": "test", "extra": {"a": 1}},
+                         config=cfg) as w:
+        for cols in written:
+            w.write(cols)
+        assert not path.exists()  # only the temporary file until the block ends
+    assert (w.row_groups, w.rows) == (3, 150)
+    f = pq.ParquetFile(path)
+    assert f.num_row_groups == 3
+    table = pq.read_table(path)
+    assert table.schema.equals(LIFECYCLE_SCHEMA)  # explicit types survive (int16, dictionary, fixed list)
+    assert table.schema.field("order_levels_db").type == pa.list_(pa.float32(), 40)
+    for g, cols in enumerate(written):
+        rg = f.read_row_group(g)
+        np.testing.assert_array_equal(rg["wheel_id"].to_numpy(), cols["wheel_id"])
+        np.testing.assert_array_equal(rg["diameter_mm"].to_numpy(), cols["diameter_mm"])
+        np.testing.assert_array_equal(rg["frequency_hz"].to_numpy(), cols["frequency_hz"])  # NaN kept
+        np.testing.assert_array_equal(rg["self_excited"].to_numpy(), cols["self_excited"])
+        assert rg["event"].to_pylist() == cols["event"].tolist()
+        levels = np.stack(rg["order_levels_db"].to_numpy(zero_copy_only=False))
+        np.testing.assert_array_equal(levels, cols["order_levels_db"].astype(np.float32))
+    md = read_metadata(path)
+    assert md["fleetwear.config"] == cfg.toml_text
+    assert md["fleetwear.version"] == fleetwear.__version__
+    assert md["fleetwear.seed"] == cfg.run.seed
+    assert md["fleetwear.run"] == "test" and md["extra"] == '{"a": 1}'
+    assert md["fleetwear.config_name"] == "crh3-fleet"
+    assert "ARROW:schema" not in md
+    assert [p.name for p in tmp_path.iterdir()] == ["lifecycle.parquet"]
+
+
+def test_events_round_trip(tmp_path):
+    path = tmp_path / "events.parquet"
+    cols = event_rows(7, np.random.default_rng(1))
+    with LifecycleWriter(path, EVENTS_SCHEMA, {"fleetwear.config": "x = 1", "fleetwear.seed": 5}) as w:
+        w.write(cols)
+        w.write({k: v[:0] for k, v in cols.items()})  # empty: no row group
+    assert pq.ParquetFile(path).num_row_groups == 1
+    t = pq.read_table(path)
+    assert t.schema.equals(EVENTS_SCHEMA)
+    assert t["reason"].to_pylist() == ["interval"] * 6 + ["scrap"]
+    assert t["event"].to_pylist()[-1] == "replace"
+    assert read_metadata(path)["fleetwear.seed"] == 5
+
+
+def test_no_file_after_exception(tmp_path, cfg):
+    path = tmp_path / "out.parquet"
+    rng = np.random.default_rng(2)
+    with pytest.raises(RuntimeError, match="engine failed"):
+        with LifecycleWriter(path, LIFECYCLE_SCHEMA, config=cfg) as w:
+            w.write(lifecycle_rows(10, 0, rng))
+            raise RuntimeError("engine failed")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_exception_keeps_older_file(tmp_path, cfg):
+    path = tmp_path / "out.parquet"
+    rng = np.random.default_rng(3)
+    with LifecycleWriter(path, LIFECYCLE_SCHEMA, config=cfg) as w:
+        w.write(lifecycle_rows(4, 0, rng))
+    before = path.read_bytes()
+    with pytest.raises(ValueError):
+        with LifecycleWriter(path, LIFECYCLE_SCHEMA, config=cfg) as w:
+            bad = lifecycle_rows(4, 1, rng)
+            bad["event"] = np.array(["none", "explode", "none", "none"])
+            w.write(bad)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["out.parquet"]
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda c: c.pop("speed_kmh"), "missing \\['speed_kmh'\\]"),
+    (lambda c: c.update(extra=np.zeros(5)), "unexpected \\['extra'\\]"),
+    (lambda c: c.update(diameter_mm=np.zeros(4)), "4 rows"),
+    (lambda c: c.update(order_levels_db=np.zeros((5, 30))), "expected \\(rows, 40\\)"),
+    (lambda c: c.update(dominant_order=np.full(5, 100000)), "dominant_order"),  # int16 overflow
+    (lambda c: c.update(step=np.full(5, 1.5)), "non-integer"),
+])
+def test_bad_columns(change, match):
+    cols = lifecycle_rows(5, 0, np.random.default_rng(4))
+    change(cols)
+    with pytest.raises(ValueError, match=match):
+        to_table(cols, LIFECYCLE_SCHEMA)
+
+
+def test_metadata_required_and_usage(tmp_path):
+    with pytest.raises(ValueError, match="fleetwear.config"):
+        LifecycleWriter(tmp_path / "x.parquet", EVENTS_SCHEMA)
+    w = LifecycleWriter(tmp_path / "x.parquet", EVENTS_SCHEMA,
+                        {"fleetwear.config": "", "fleetwear.seed": "1"})
+    with pytest.raises(RuntimeError):
+        w.write(event_rows(2, np.random.default_rng(0)))
+    with w:
+        pass
+    assert pq.ParquetFile(tmp_path / "x.parquet").num_row_groups == 0
+
+
+def test_order_count_matches_config():
+    assert N_ORDER_LEVELS == MAX_ORDER
