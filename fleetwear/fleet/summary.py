@@ -1,0 +1,362 @@
+"""Fleet-level summary of a run (``summary.json``): pure pandas / NumPy post-processing.
+
+:func:`summarise` turns the lifecycle and events tables of a run (see
+:mod:`fleetwear.io.parquet`) into a JSON-ready dict. What each entry means:
+
+* ``horizon_km`` – mileage simulated per wheel position: ``(last step + 1) × run.step_km``,
+  capped at ``run.horizon_km``.
+* ``reprofilings_per_wheel_per_million_km`` / ``replacements_per_wheel_per_million_km`` –
+  events of that kind in the events table / (wheel positions × ``horizon_km``) × 10⁶.
+* ``mean_wheel_life_km`` / ``mean_wheel_life_years`` – mean life of the physical wheels
+  seen in the run, see *Wheel life* below.
+* ``share_self_excited`` – share of the lifecycle rows (wheel-steps) that are self-excited.
+* ``dominant_order_by_diameter_band`` – counts of ``dominant_order`` over the
+  **self-excited** rows, per 20 mm diameter band from ``fleet.scrap_diameter_mm`` up to
+  ``fleet.new_diameter_mm`` (``"830-850"``, ..., the last band ending at the new
+  diameter; rows outside the range go to the nearest end band). Orders are string keys.
+* ``field_check`` – see *Field check* below.
+* ``polygon_level_db`` – mean, median and 95th percentile of ``polygon_level_db`` over
+  all lifecycle rows (wheel-steps) [dB re 1 µm].
+* ``median_frequency_hz`` – median ``frequency_hz`` of the self-excited rows (None if none).
+
+Field check
+-----------
+For each field case (a row of :func:`fleetwear.io.field.read_field_cases`), take the
+self-excited lifecycle rows with ``|speed_kmh − case speed| <= 5 km/h`` and
+``|diameter_mm − case diameter| <= 10 mm`` (:data:`FIELD_SPEED_TOLERANCE_KMH`,
+:data:`FIELD_DIAMETER_TOLERANCE_MM`, both inclusive). Their modal (most frequent)
+``dominant_order`` – ties to the lowest order – must lie in
+``[order_low, order_high]`` of the case. A case with no matching row has
+``modal_order = None`` and fails. ``all_ok`` is true when there is at least one case and
+every case passes.
+
+Wheel life
+----------
+A wheel position (``wheel_id``) holds a sequence of physical wheels: the one present at
+the start of the run, then one more after each replacement (a ``replace`` event; the
+lifecycle row of the replacement step shows the new wheel). Positions along the run are
+measured as ``x = (step + 1) × run.step_km`` (the end of the step).
+
+* A wheel installed **and** replaced within the run: life = ``x(replacement) −
+  x(installation)`` (fully observed).
+* Where an end is outside the run it is extrapolated at the position's **mean diameter
+  loss rate** ``r`` [mm/km]: the sum of the diameter decreases between consecutive steps
+  of the position (wear and reprofiling cuts; the jump at a replacement left out) over the
+  km of those steps. A position whose rate is not > 0 (e.g. a single step) uses the
+  fleet's pooled rate.
+
+  - the wheel present at the start was installed new (``fleet.new_diameter_mm``) at
+    ``x(first row) − (new − D(first row)) / r``;
+  - a wheel not replaced by the end reaches ``fleet.scrap_diameter_mm`` at
+    ``x(last row) + (D(last row) − scrap) / r``.
+
+The mean is over all physical wheels seen. Years: each wheel's life km / (365 × the
+daily km of its position). The daily km is, in this order of preference, a ``daily_km``
+column of the lifecycle table, the ``daily_km`` argument, or the fleet re-drawn with
+``sample_fleet(config, make_rng(config))`` (the sampling contract of
+:mod:`fleetwear.fleet.sampling`: routes and daily km are the first draws of the seed),
+or, when the config's fleet is smaller than the table's, ``E[operation.daily_km]``.
+``life_estimate`` in the summary says how many lives were fully observed.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+FIELD_SPEED_TOLERANCE_KMH = 5.0
+"""Half-width of the speed window of the field check [km/h]."""
+
+FIELD_DIAMETER_TOLERANCE_MM = 10.0
+"""Half-width of the diameter window of the field check [mm]."""
+
+DIAMETER_BAND_MM = 20.0
+"""Width of the diameter bands of ``dominant_order_by_diameter_band`` [mm]."""
+
+SUMMARY_KEYS = ("config_name", "wheels", "horizon_km", "reprofilings_per_wheel_per_million_km",
+                "replacements_per_wheel_per_million_km", "mean_wheel_life_km",
+                "mean_wheel_life_years", "share_self_excited", "dominant_order_by_diameter_band",
+                "field_check", "polygon_level_db", "wall_time_s")
+"""Keys every summary has (more may follow)."""
+
+LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_since_reprofile_km", "diameter_mm",
+                     "speed_kmh", "self_excited", "frequency_hz", "dominant_order",
+                     "polygon_level_db", "event")
+"""Lifecycle columns :func:`summarise` reads (read only these from a big file)."""
+
+
+def _num(x):
+    """A JSON-safe number: Python float/int, NaN/inf -> None."""
+    if x is None:
+        return None
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _is(col, value: str) -> np.ndarray:
+    """Boolean mask of a string / categorical column equal to ``value``."""
+    return np.array(pd.Series(col).astype(str) == value, dtype=bool)
+
+
+def diameter_bands(scrap_mm: float, new_mm: float, width_mm: float = DIAMETER_BAND_MM):
+    """Edges and labels of the diameter bands, from ``scrap_mm`` to ``new_mm`` [mm]."""
+    edges = list(np.arange(scrap_mm, new_mm, width_mm))
+    if not edges or edges[-1] < new_mm:
+        edges.append(new_mm)
+    if len(edges) >= 3 and edges[-1] - edges[-2] < 1e-9:
+        edges.pop(-2)
+    edges = np.asarray(edges, dtype=float)
+    labels = [f"{lo:g}-{hi:g}" for lo, hi in zip(edges[:-1], edges[1:])]
+    return edges, labels
+
+
+def modal_order(orders) -> int | None:
+    """Most frequent value of an integer array (ties to the lowest); None if empty."""
+    o = np.asarray(orders, dtype=np.int64)
+    if o.size == 0:
+        return None
+    lo = int(o.min())
+    return int(np.argmax(np.bincount(o - lo)) + lo)
+
+
+def field_check(lifecycle_df: pd.DataFrame, field_cases_df: pd.DataFrame | None,
+                speed_tol_kmh: float = FIELD_SPEED_TOLERANCE_KMH,
+                diameter_tol_mm: float = FIELD_DIAMETER_TOLERANCE_MM) -> dict:
+    """Compare the modal dominant order of matching self-excited rows with each field case.
+
+    See the module docstring. Returns ``{"cases": [...], "all_ok": bool, "tolerance": ...}``;
+    each case has ``case``, ``diameter_mm``, ``speed_kmh``, ``expected_order`` (an int, or
+    ``[low, high]`` for a range), ``order_low``, ``order_high``, ``modal_order``, ``rows``, ``ok``.
+    """
+    out = {"cases": [], "all_ok": False,
+           "tolerance": {"speed_kmh": speed_tol_kmh, "diameter_mm": diameter_tol_mm}}
+    if field_cases_df is None or len(field_cases_df) == 0:
+        return out
+    se = lifecycle_df["self_excited"].to_numpy(dtype=bool)
+    speed = lifecycle_df["speed_kmh"].to_numpy(dtype=float)[se]
+    diam = lifecycle_df["diameter_mm"].to_numpy(dtype=float)[se]
+    order = lifecycle_df["dominant_order"].to_numpy()[se]
+    for i, case in field_cases_df.reset_index(drop=True).iterrows():
+        v, d = float(case["speed_kmh"]), float(case["diameter_mm"])
+        lo, hi = int(case["order_low"]), int(case["order_high"])
+        sel = (np.abs(speed - v) <= speed_tol_kmh) & (np.abs(diam - d) <= diameter_tol_mm)
+        m = modal_order(order[sel])
+        out["cases"].append({
+            "case": str(case["case"]) if "case" in case else f"case {i + 1}",
+            "diameter_mm": d, "speed_kmh": v,
+            "expected_order": lo if lo == hi else [lo, hi], "order_low": lo, "order_high": hi,
+            "modal_order": m, "rows": int(sel.sum()),
+            "ok": bool(m is not None and lo <= m <= hi),
+        })
+    out["all_ok"] = all(c["ok"] for c in out["cases"])
+    return out
+
+
+def _daily_km_per_wheel(lifecycle_df, config, wheel_ids, daily_km):
+    """Daily km of each wheel id in ``wheel_ids`` (see the module docstring) and its source."""
+    if "daily_km" in lifecycle_df.columns:
+        per = lifecycle_df.groupby("wheel_id")["daily_km"].mean()
+        return per.reindex(wheel_ids).to_numpy(dtype=float), "lifecycle column daily_km"
+    if daily_km is not None:
+        if isinstance(daily_km, (dict, pd.Series)):
+            s = pd.Series(daily_km)
+            return s.reindex(wheel_ids).to_numpy(dtype=float), "argument daily_km"
+        arr = np.asarray(daily_km, dtype=float)
+        if arr.ndim == 0:
+            return np.full(len(wheel_ids), float(arr)), "argument daily_km"
+        return arr[np.asarray(wheel_ids, dtype=np.int64)], "argument daily_km"
+    if len(wheel_ids) and int(np.max(wheel_ids)) < config.fleet.wheels and int(np.min(wheel_ids)) >= 0:
+        from .sampling import make_rng, sample_fleet
+        fs = sample_fleet(config, make_rng(config))
+        return fs.daily_km[np.asarray(wheel_ids, dtype=np.int64)], "sample_fleet(config, make_rng(config))"
+    return (np.full(len(wheel_ids), config.operation.daily_km.expected_value()),
+            "E[operation.daily_km]")
+
+
+def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
+                daily_km=None) -> tuple[pd.DataFrame, dict]:
+    """Life of every physical wheel seen in the run (see *Wheel life* in the module docstring).
+
+    Returns
+    -------
+    lives : pandas.DataFrame
+        One row per wheel: ``wheel_id``, ``segment`` (0 = present at the start, k = installed
+        at the k-th replacement), ``install_km``, ``end_km`` (positions along the run, may be
+        extrapolated, the start one negative), ``life_km``, ``life_years``, ``daily_km``,
+        ``observed_install``, ``observed_replacement`` (bool), ``rate_mm_per_km``.
+    basis : dict
+        ``wheels``, ``fully_observed``, ``fleet_rate_mm_per_100000_km``, ``daily_km_source``.
+    """
+    step_km = float(config.run.step_km)
+    new_mm, scrap_mm = float(config.fleet.new_diameter_mm), float(config.fleet.scrap_diameter_mm)
+    df = lifecycle_df[["wheel_id", "step", "diameter_mm", "event"]].copy()
+    df["wheel_id"] = df["wheel_id"].astype(np.int64)
+    df["step"] = df["step"].astype(np.int64)
+    df = df.sort_values(["wheel_id", "step"], kind="stable").reset_index(drop=True)
+    repl = _is(df["event"], "replace")
+    if events_df is not None and len(events_df):
+        ev = events_df[_is(events_df["event"], "replace")]
+        if len(ev):
+            span = int(max(df["step"].max(), ev["step"].max())) + 1
+            key = df["wheel_id"].to_numpy() * span + df["step"].to_numpy()
+            ev_key = ev["wheel_id"].to_numpy(dtype=np.int64) * span + ev["step"].to_numpy(dtype=np.int64)
+            repl |= np.isin(key, ev_key)
+    df["repl"] = repl
+    wid = df["wheel_id"].to_numpy()
+    d = df["diameter_mm"].to_numpy(dtype=float)
+    st = df["step"].to_numpy()
+    x = (st + 1) * step_km
+    same = np.r_[False, wid[1:] == wid[:-1]]            # row has a predecessor of its wheel
+    valid = same & ~repl                               # a step the same physical wheel ran
+    loss = np.where(valid, np.r_[0.0, d[:-1] - d[1:]], 0.0)
+    km = np.where(valid, np.r_[0.0, (st[1:] - st[:-1]) * step_km], 0.0)
+    per_loss = pd.Series(loss).groupby(wid).sum()
+    per_km = pd.Series(km).groupby(wid).sum()
+    fleet_rate = float(per_loss.sum() / per_km.sum()) if per_km.sum() > 0 else math.nan
+    rate_w = (per_loss / per_km.where(per_km > 0)).where(lambda r: r > 0)
+    if math.isfinite(fleet_rate) and fleet_rate > 0:
+        rate_w = rate_w.fillna(fleet_rate)
+    df["segment"] = pd.Series(repl.astype(np.int64)).groupby(wid).cumsum().to_numpy()
+    df["x"] = x
+    g = df.groupby(["wheel_id", "segment"], sort=True)
+    seg = g.agg(first_x=("x", "first"), last_x=("x", "last"), first_d=("diameter_mm", "first"),
+                last_d=("diameter_mm", "last"), starts_with_repl=("repl", "first")).reset_index()
+    seg["is_last"] = seg["wheel_id"].ne(seg["wheel_id"].shift(-1))
+    nxt_x = seg["first_x"].shift(-1)
+    r = rate_w.reindex(seg["wheel_id"]).to_numpy(dtype=float)
+    obs_install = seg["starts_with_repl"].to_numpy(dtype=bool)
+    obs_repl = ~seg["is_last"].to_numpy(dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        install = np.where(obs_install, seg["first_x"],
+                           seg["first_x"] - np.maximum(new_mm - seg["first_d"], 0.0) / r)
+        end = np.where(obs_repl, nxt_x, seg["last_x"] + np.maximum(seg["last_d"] - scrap_mm, 0.0) / r)
+    wheel_ids = seg["wheel_id"].to_numpy()
+    daily, source = _daily_km_per_wheel(lifecycle_df, config, np.unique(wheel_ids), daily_km)
+    daily_s = pd.Series(daily, index=np.unique(wheel_ids))
+    lives = pd.DataFrame({
+        "wheel_id": wheel_ids, "segment": seg["segment"].to_numpy(),
+        "install_km": install, "end_km": end, "life_km": end - install,
+        "daily_km": daily_s.reindex(wheel_ids).to_numpy(dtype=float),
+        "observed_install": obs_install, "observed_replacement": obs_repl,
+        "rate_mm_per_km": r,
+    })
+    lives["life_years"] = lives["life_km"] / (365.0 * lives["daily_km"])
+    basis = {"wheels": int(len(lives)),
+             "fully_observed": int((lives["observed_install"] & lives["observed_replacement"]).sum()),
+             "fleet_rate_mm_per_100000_km": _num(fleet_rate * 1e5),
+             "daily_km_source": source}
+    return lives, basis
+
+
+def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
+              field_cases_df: pd.DataFrame | None = None, *, wall_time_s: float | None = None,
+              daily_km=None) -> dict:
+    """Summary of a run as a JSON-ready dict (keys :data:`SUMMARY_KEYS` and a few more).
+
+    Parameters
+    ----------
+    lifecycle_df : pandas.DataFrame
+        Lifecycle table (at least :data:`LIFECYCLE_COLUMNS`; ``event`` as strings or
+        categorical).
+    events_df : pandas.DataFrame or None
+        Events table (``wheel_id``, ``step``, ``event``); None means no events.
+    config : FleetConfig
+        The config of the run (with its CLI overrides).
+    field_cases_df : pandas.DataFrame, optional
+        Field cases (:func:`fleetwear.io.field.read_field_cases`); None: no cases, and
+        ``field_check.all_ok`` is False.
+    wall_time_s : float, optional
+        Wall time of the run, stored as it is [s].
+    daily_km : float, array (indexed by wheel_id) or mapping, optional
+        Daily km per wheel position for the life in years; see the module docstring.
+
+    Missing values (no self-excited row, no wheel life) are None, never NaN, so the dict
+    goes through :func:`json.dumps` as strict JSON. See the module docstring for every entry.
+    """
+    lc = lifecycle_df
+    ev = events_df if events_df is not None else pd.DataFrame({"event": pd.Series([], dtype=str)})
+    n_wheels = int(lc["wheel_id"].nunique()) if len(lc) else int(config.fleet.wheels)
+    n_steps = int(lc["step"].max()) + 1 if len(lc) else 0
+    horizon = min(float(config.run.horizon_km), n_steps * float(config.run.step_km))
+    fleet_mkm = n_wheels * horizon / 1e6
+    n_reprofile = int(_is(ev["event"], "reprofile").sum()) if len(ev) else 0
+    n_replace = int(_is(ev["event"], "replace").sum()) if len(ev) else 0
+
+    se = lc["self_excited"].to_numpy(dtype=bool) if len(lc) else np.zeros(0, bool)
+    edges, labels = diameter_bands(config.fleet.scrap_diameter_mm, config.fleet.new_diameter_mm)
+    by_band = {lab: {} for lab in labels}
+    if se.any():
+        diam = lc["diameter_mm"].to_numpy(dtype=float)[se]
+        order = lc["dominant_order"].to_numpy().astype(np.int64)[se]
+        band = np.clip(np.searchsorted(edges, diam, side="right") - 1, 0, len(labels) - 1)
+        counts = pd.Series(1, index=pd.MultiIndex.from_arrays([band, order])).groupby(level=[0, 1]).sum()
+        for (b, o), c in counts.items():
+            by_band[labels[b]][str(int(o))] = int(c)
+        by_band = {k: dict(sorted(v.items(), key=lambda kv: int(kv[0]))) for k, v in by_band.items()}
+
+    level = lc["polygon_level_db"].to_numpy(dtype=float) if len(lc) else np.zeros(0)
+    level = level[np.isfinite(level)]
+    levels = ({"mean": _num(level.mean()), "p50": _num(np.percentile(level, 50)),
+               "p95": _num(np.percentile(level, 95))} if level.size
+              else {"mean": None, "p50": None, "p95": None})
+    freq = lc["frequency_hz"].to_numpy(dtype=float)[se] if len(lc) else np.zeros(0)
+    freq = freq[np.isfinite(freq)]
+
+    if len(lc):
+        lives, basis = wheel_lives(lc, events_df, config, daily_km=daily_km)
+        life_km = lives["life_km"].to_numpy(dtype=float)
+        life_y = lives["life_years"].to_numpy(dtype=float)
+        mean_km = _num(np.nanmean(life_km)) if np.isfinite(life_km).any() else None
+        mean_y = _num(np.nanmean(life_y)) if np.isfinite(life_y).any() else None
+    else:
+        mean_km = mean_y = None
+        basis = {"wheels": 0, "fully_observed": 0, "fleet_rate_mm_per_100000_km": None,
+                 "daily_km_source": None}
+
+    return {
+        "config_name": config.name,
+        "wheels": n_wheels,
+        "horizon_km": _num(horizon),
+        "reprofilings_per_wheel_per_million_km": _num(n_reprofile / fleet_mkm) if fleet_mkm else None,
+        "replacements_per_wheel_per_million_km": _num(n_replace / fleet_mkm) if fleet_mkm else None,
+        "mean_wheel_life_km": mean_km,
+        "mean_wheel_life_years": mean_y,
+        "share_self_excited": _num(se.mean()) if se.size else None,
+        "dominant_order_by_diameter_band": by_band,
+        "field_check": field_check(lc, field_cases_df),
+        "polygon_level_db": levels,
+        "wall_time_s": _num(wall_time_s),
+        "median_frequency_hz": _num(np.median(freq)) if freq.size else None,
+        "events": {"reprofile": n_reprofile, "replace": n_replace},
+        "life_estimate": basis,
+    }
+
+
+def write_summary(summary: dict, path) -> Path:
+    """Write a summary as strict, indented JSON (NaN/inf become null)."""
+    path = Path(path)
+    path.write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n",
+                    encoding="utf-8")
+    return path
+
+
+def read_summary(path) -> dict:
+    """Read ``summary.json``."""
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (float, int, np.number, np.bool_)) and not isinstance(obj, bool):
+        return _num(obj)
+    return obj

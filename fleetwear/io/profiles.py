@@ -1,0 +1,87 @@
+"""``profiles.parquet``: radius deviation profiles of a sample of wheels.
+
+A run directory keeps the full circumferential shape r(θ) of a few wheels (the
+lifecycle table keeps only per-order levels), so that a report can draw a wheel in polar
+form and its order spectrum (:mod:`fleetwear.plots.polar`).
+
+Columns (non-nullable, like :data:`fleetwear.io.parquet.LIFECYCLE_SCHEMA`)
+--------------------------------------------------------------------------
+``wheel_id`` int32, ``step`` int32 (0-based mileage step; the profile is the wheel's state
+at the end of the step), ``distance_km`` float64 (as in the lifecycle table),
+``diameter_mm`` float64 (mean diameter 2 r̄), ``deviation_um``
+fixed-size list<float32>[K]: the radius deviation ``r(θ_k) − r̄`` [µm] at
+``θ_k = 2π k / K``, k = 0 .. K-1, in the wheel-fixed frame, mean removed
+(:func:`fleetwear.physics.polygon.radius_deviation`). K is :data:`N_PROFILE_BINS` = 512 in
+:data:`PROFILES_SCHEMA`; :func:`profiles_schema` makes the schema for another K.
+
+Write it with :class:`~fleetwear.io.parquet.LifecycleWriter` (same metadata rules: the
+fleet TOML and the seed are required)::
+
+    with LifecycleWriter(run_dir / "profiles.parquet", PROFILES_SCHEMA, config=cfg) as w:
+        w.write({"wheel_id": ids, "step": steps, "distance_km": km, "diameter_mm": d,
+                 "deviation_um": dev_um})          # dev_um: (rows, 512)
+
+and read it back with :func:`read_profiles`.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .parquet import _f
+
+N_PROFILE_BINS = 512
+"""Samples per revolution K of :data:`PROFILES_SCHEMA`."""
+
+PROFILE_SCALAR_COLUMNS = ("wheel_id", "step", "distance_km", "diameter_mm")
+"""Columns of a profiles table other than ``deviation_um``, in schema order."""
+
+
+def profiles_schema(n_bins: int = N_PROFILE_BINS) -> pa.Schema:
+    """Schema of a profiles table with ``n_bins`` samples per revolution (K >= 3)."""
+    k = int(n_bins)
+    if k < 3:
+        raise ValueError(f"profiles_schema: n_bins = {n_bins!r}, expected >= 3 samples per revolution")
+    return pa.schema([
+        _f("wheel_id", pa.int32()),
+        _f("step", pa.int32()),
+        _f("distance_km", pa.float64()),
+        _f("diameter_mm", pa.float64()),
+        _f("deviation_um", pa.list_(pa.float32(), k)),
+    ])
+
+
+PROFILES_SCHEMA = profiles_schema(N_PROFILE_BINS)
+"""One row per sampled wheel and step; ``deviation_um`` has K = 512 samples."""
+
+
+def read_profiles(path, wheel_ids=None):
+    """Read a profiles Parquet file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file of :func:`profiles_schema` (any K).
+    wheel_ids : sequence of int, optional
+        Keep only these wheels.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        The scalar columns (:data:`PROFILE_SCALAR_COLUMNS`), one row per profile, in file
+        order (index 0 .. rows-1).
+    deviation_um : ndarray (rows, K), float32
+        ``deviation_um`` of each row [µm].
+    """
+    table = pq.read_table(str(path))
+    if wheel_ids is not None:
+        import pyarrow.compute as pc
+        table = table.filter(pc.is_in(table["wheel_id"],
+                                      value_set=pa.array(np.asarray(wheel_ids, dtype=np.int32))))
+    col = table["deviation_um"].combine_chunks()
+    k = col.type.list_size
+    dev = col.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
+    dev = dev.reshape(len(table), k) if len(table) else np.zeros((0, k), dtype=np.float32)
+    df = table.select(list(PROFILE_SCALAR_COLUMNS)).to_pandas()
+    return df, dev

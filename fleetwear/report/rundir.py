@@ -1,0 +1,121 @@
+"""Read a run directory (written by ``fleetwear run CONFIG --out DIR``).
+
+Files: ``lifecycle.parquet`` (required), ``events.parquet``, ``profiles.parquet`` and
+``summary.json`` (each optional here: a missing events file means no events, a missing
+summary is recomputed with :func:`fleetwear.fleet.summary.summarise`).
+"""
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from ..io.parquet import read_metadata
+from ..io.profiles import read_profiles
+
+LIFECYCLE_FILE = "lifecycle.parquet"
+EVENTS_FILE = "events.parquet"
+PROFILES_FILE = "profiles.parquet"
+SUMMARY_FILE = "summary.json"
+
+DEFAULT_FIELD_FILE = Path(__file__).resolve().parents[2] / "data" / "field" / "dong_cao_2022_table1.csv"
+"""Table 1 of Dong & Cao (2022) in a source checkout (may not exist in an installed package)."""
+
+REPORT_LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_km", "distance_since_reprofile_km",
+                            "diameter_mm", "speed_kmh", "self_excited", "frequency_hz",
+                            "dominant_order", "polygon_level_db", "event")
+"""Lifecycle columns a report reads (``order_levels_db`` is left on disk)."""
+
+
+@dataclass
+class RunData:
+    """What a report needs from one run directory."""
+
+    path: Path
+    metadata: dict
+    config: object | None                 # FleetConfig, or None if the TOML no longer parses
+    config_error: str | None
+    lifecycle: pd.DataFrame
+    events: pd.DataFrame
+    profiles: pd.DataFrame | None
+    deviation_um: np.ndarray | None
+    summary: dict
+    field_cases: pd.DataFrame | None
+    notes: list = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        return self.path.name or str(self.path)
+
+
+def config_from_metadata(metadata: dict):
+    """The run's :class:`~fleetwear.fleet.FleetConfig`: the stored TOML text with the stored
+    CLI overrides (``fleetwear.overrides``) applied."""
+    from ..fleet.config import parse_config
+    text = metadata.get("fleetwear.config", "")
+    cfg = parse_config(text, name=metadata.get("fleetwear.config_name", "fleet"),
+                       source="fleetwear.config metadata")
+    ov = json.loads(metadata.get("fleetwear.overrides") or "{}")
+    keys = {"fleet.wheels": "wheels", "run.horizon_km": "horizon_km", "run.seed": "seed",
+            "run.threads": "threads"}
+    kwargs = {keys[k]: v for k, v in ov.items() if k in keys}
+    return cfg.with_overrides(**kwargs) if kwargs else cfg
+
+
+def _read_parquet(path, columns=None):
+    schema = pq.read_schema(str(path))
+    cols = [c for c in columns if c in schema.names] if columns is not None else None
+    return pq.read_table(str(path), columns=cols).to_pandas()
+
+
+def load_run(run_dir, field_file=DEFAULT_FIELD_FILE) -> RunData:
+    """Read a run directory (see the module docstring).
+
+    ``field_file`` is the CSV of field cases for the report's field check and figure
+    (:func:`fleetwear.io.field.read_field_cases`); None or a missing file: no field cases.
+    """
+    from ..fleet.summary import read_summary, summarise
+    from ..io.field import read_field_cases
+    run_dir = Path(run_dir)
+    lc_path = run_dir / LIFECYCLE_FILE
+    if not lc_path.is_file():
+        raise FileNotFoundError(f"{run_dir}: no {LIFECYCLE_FILE} (is this a fleetwear run directory?)")
+    notes = []
+    meta = read_metadata(lc_path)
+    try:
+        cfg, cfg_err = config_from_metadata(meta), None
+    except Exception as exc:  # a report must still show the text of a config it cannot parse
+        cfg, cfg_err = None, str(exc)
+        notes.append(f"the stored config does not parse any more: {exc}")
+    lifecycle = _read_parquet(lc_path, REPORT_LIFECYCLE_COLUMNS)
+    ev_path = run_dir / EVENTS_FILE
+    events = (_read_parquet(ev_path) if ev_path.is_file()
+              else pd.DataFrame({"wheel_id": [], "step": [], "distance_km": [], "event": []}))
+    if not ev_path.is_file():
+        notes.append(f"no {EVENTS_FILE}: no events shown")
+    pr_path = run_dir / PROFILES_FILE
+    profiles, dev = read_profiles(pr_path) if pr_path.is_file() else (None, None)
+    if profiles is None:
+        notes.append(f"no {PROFILES_FILE}: no typical-wheel figure")
+    field_cases = None
+    if field_file is not None and Path(field_file).is_file():
+        field_cases = read_field_cases(field_file)
+    sm_path = run_dir / SUMMARY_FILE
+    if sm_path.is_file():
+        summary = read_summary(sm_path)
+    elif cfg is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            summary = summarise(lifecycle, events, cfg, field_cases)
+        notes.append(f"no {SUMMARY_FILE}: summary recomputed from the Parquet files")
+    else:
+        summary = {}
+        notes.append(f"no {SUMMARY_FILE} and no parsable config: no summary")
+    return RunData(path=run_dir, metadata=meta, config=cfg, config_error=cfg_err,
+                   lifecycle=lifecycle, events=events, profiles=profiles, deviation_um=dev,
+                   summary=summary, field_cases=field_cases, notes=notes)
