@@ -11,15 +11,22 @@ Targets file (see ``configs/calibration-targets.toml``)::
     tolerance = 0.02
     load_kn = 80.0              # fixed values of the others (preset defaults if absent)
 
-    [[frequency_band]]          # the critical mode's frequency stays in a band
+    [[frequency_band]]          # the critical mode's (linear) frequency stays in a band
     speed_kmh = [250.0, 310.0]
     band_hz = [578.0, 591.0]
+
+    [[limit_cycle_band]]        # the simulated (nonlinear) creep-force line stays in a band
+    speed_kmh = [250.0, 310.0]
+    band_hz = [579.0, 581.0]
 
 The objective is smooth: a Hopf target's residual is the critical growth rate at the
 target value divided by its slope along the varied parameter (a Newton estimate of the
 root's distance from the target) and by the tolerance; a band's residual is how far the
-frequency leaves the band, over the half-width. After the fit every target is re-checked
-exactly (Hopf points by root finding).
+frequency leaves the band, over the half-width. Limit-cycle bands are evaluated by
+simulating the nonlinear equations with the Taichi engine (the limit-cycle frequency differs
+from the linear one by a few Hz); they are fitted in a second stage that starts from the
+best linear fit. After the fit every target is re-checked exactly (Hopf points by root
+finding, bands by denser sampling).
 """
 from __future__ import annotations
 
@@ -74,10 +81,27 @@ class BandTarget:
 
 
 @dataclass(frozen=True)
+class LimitCycleBandTarget:
+    speed_kmh: tuple[float, float]
+    band_hz: tuple[float, float]
+    samples: int = 4
+    settle_s: float = 0.8  # from steady sliding + 0.1 µm to the limit cycle [s]
+    measure_s: float = 0.25  # window whose creep-force line is measured [s]
+
+    def label(self) -> str:
+        return (f"limit-cycle creep-force line in {self.band_hz[0]:g}-{self.band_hz[1]:g} Hz over "
+                f"{self.speed_kmh[0]:g}-{self.speed_kmh[1]:g} km/h")
+
+
+@dataclass(frozen=True)
 class Targets:
     free: dict[str, tuple[float, float]]
     hopf: tuple[HopfTarget, ...]
     bands: tuple[BandTarget, ...]
+    limit_cycle_bands: tuple[LimitCycleBandTarget, ...] = ()
+
+    def linear_only(self) -> "Targets":
+        return Targets(self.free, self.hopf, self.bands, ())
 
 
 def load_targets(path) -> Targets:
@@ -90,10 +114,11 @@ def load_targets(path) -> Targets:
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"--targets {path}", str(exc), "valid TOML") from None
     where = path.name
-    unknown = set(data) - {"free", "hopf", "frequency_band"}
+    unknown = set(data) - {"free", "hopf", "frequency_band", "limit_cycle_band"}
     if unknown:
         k = sorted(unknown)[0]
-        raise UserInputError(f"{where}: {k}", data[k], "one of the sections free, hopf, frequency_band")
+        raise UserInputError(f"{where}: {k}", data[k],
+                             "one of the sections free, hopf, frequency_band, limit_cycle_band")
     free = {}
     for name, bounds in data.get("free", {}).items():
         if name not in FREEABLE:
@@ -119,17 +144,26 @@ def load_targets(path) -> Targets:
                                  "one of vary, target, tolerance, beta, load_kn, damping_ratio")
         hopf.append(HopfTarget(t["vary"], float(t["target"]), float(t["tolerance"]),
                                t.get("beta"), t.get("load_kn"), t.get("damping_ratio")))
-    bands = []
-    for i, t in enumerate(data.get("frequency_band", [])):
-        key = f"{where}: frequency_band[{i}]"
-        for k in ("speed_kmh", "band_hz"):
-            v = t.get(k)
-            if not isinstance(v, list) or len(v) != 2 or not 0 < v[0] <= v[1]:
-                raise UserInputError(f"{key}.{k}", v, "[low, high] with 0 < low <= high")
-        bands.append(BandTarget(tuple(map(float, t["speed_kmh"])), tuple(map(float, t["band_hz"]))))
-    if not hopf and not bands:
-        raise UserInputError(f"{where}: hopf", None, "at least one [[hopf]] or [[frequency_band]] target")
-    return Targets(free, tuple(hopf), tuple(bands))
+    bands = {"frequency_band": [], "limit_cycle_band": []}
+    for section, cls in (("frequency_band", BandTarget), ("limit_cycle_band", LimitCycleBandTarget)):
+        for i, t in enumerate(data.get(section, [])):
+            key = f"{where}: {section}[{i}]"
+            extra = set(t) - {"speed_kmh", "band_hz", "samples"}
+            if extra:
+                raise UserInputError(f"{key}.{sorted(extra)[0]}", t[sorted(extra)[0]],
+                                     "one of speed_kmh, band_hz, samples")
+            for k in ("speed_kmh", "band_hz"):
+                v = t.get(k)
+                if (not isinstance(v, list) or len(v) != 2
+                        or not all(isinstance(b, (int, float)) for b in v) or not 0 < v[0] <= v[1]):
+                    raise UserInputError(f"{key}.{k}", v, "[low, high] with 0 < low <= high")
+            n = t.get("samples", cls.samples)
+            if not isinstance(n, int) or n < 1:
+                raise UserInputError(f"{key}.samples", n, "an integer >= 1")
+            bands[section].append(cls(tuple(map(float, t["speed_kmh"])), tuple(map(float, t["band_hz"])), n))
+    if not hopf and not bands["frequency_band"] and not bands["limit_cycle_band"]:
+        raise UserInputError(f"{where}: hopf", None, "at least one [[hopf]] or band target")
+    return Targets(free, tuple(hopf), tuple(bands["frequency_band"]), tuple(bands["limit_cycle_band"]))
 
 
 def _fixed(params, t: HopfTarget):
@@ -166,7 +200,27 @@ def residuals(params: WheelRailParameters, targets: Targets) -> np.ndarray:
         _, f = stability.growth_rate(params, v, params.wheel_load_n_default, params.damping_ratio_default)
         half = 0.5 * (b.band_hz[1] - b.band_hz[0]) or 1.0
         out.extend((np.maximum(b.band_hz[0] - f, 0) + np.maximum(f - b.band_hz[1], 0)) / half)
+    for b in targets.limit_cycle_bands:
+        f = limit_cycle_frequency(params, np.linspace(*b.speed_kmh, b.samples), b)
+        half = 0.5 * (b.band_hz[1] - b.band_hz[0]) or 1.0
+        out.extend((np.maximum(b.band_hz[0] - f, 0) + np.maximum(f - b.band_hz[1], 0)) / half)
     return np.asarray(out)
+
+
+def limit_cycle_frequency(params, speeds_kmh, target: LimitCycleBandTarget | None = None):
+    """Creep-force line [Hz] of the simulated wheel at each speed (Taichi engine).
+
+    Starts at steady sliding displaced by 0.1 µm, runs ``settle_s`` and measures the dominant
+    frequency of Fτ over the next ``measure_s`` (sub-Hz: FFT peak refined by a sine fit).
+    """
+    from .engine.batch import EngineState, WheelBatch
+    from .engine.taichi_engine import TaichiEngine
+    t = target or LimitCycleBandTarget((0.0, 0.0), (0.0, 0.0))
+    batch = WheelBatch.from_values(params, speed_kmh=np.asarray(speeds_kmh, dtype=float))
+    engine = TaichiEngine(params)
+    res = engine.run(batch, EngineState.steady_sliding(params, batch, perturbation_m=1e-7), t.settle_s)
+    res = engine.run(batch, res.state, t.measure_s, record_every=2, record=("force",))
+    return res.frequency_hz(signal="force", last_fraction=1.0)
 
 
 @dataclass
@@ -200,6 +254,11 @@ def evaluate(params: WheelRailParameters, targets: Targets) -> list[TargetReport
         out = float(max(b.band_hz[0] - f.min(), f.max() - b.band_hz[1], 0.0))
         reports.append(TargetReport(b.label(), None, out, out == 0.0,
                                     f"linear critical-mode frequency {f.min():.2f}-{f.max():.2f} Hz"))
+    for b in targets.limit_cycle_bands:
+        f = limit_cycle_frequency(params, np.linspace(*b.speed_kmh, 2 * b.samples + 1), b)
+        out = float(max(b.band_hz[0] - f.min(), f.max() - b.band_hz[1], 0.0))
+        reports.append(TargetReport(b.label(), None, out, out == 0.0,
+                                    f"simulated creep-force line {f.min():.2f}-{f.max():.2f} Hz"))
     return reports
 
 
@@ -232,26 +291,41 @@ def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: i
     def params_at(u):
         return start.replace(**{n: float(v) for n, v in zip(names, from_u(u))})
 
-    def fun(u):
-        try:
-            return residuals(params_at(u), targets)
-        except (FloatingPointError, ValueError, ZeroDivisionError):
-            return np.full(len(targets.hopf) + 7 * len(targets.bands), 1e3)
+    def fun_for(tg):
+        size = len(tg.hopf) + sum(b.samples for b in tg.bands + tg.limit_cycle_bands)
+
+        def fun(u):
+            try:
+                return residuals(params_at(u), tg)
+            except (FloatingPointError, ValueError, ZeroDivisionError):
+                return np.full(size, 1e3)
+        return fun
+
+    fun = fun_for(targets.linear_only())
 
     x0 = np.clip(np.array([getattr(start, n) for n in names]), lo, hi)
     candidates = [to_u(x0)]
     m = max(int(math.ceil(math.log2(max(starts - 1, 1)))), 0)
     sob = qmc.Sobol(len(names), scramble=True, seed=seed).random_base2(m)[: max(starts - 1, 1)]
     candidates += list(ulo + sob * (uhi - ulo))
-    best = None
+    solutions = []
     with np.errstate(all="ignore"):
         for u0 in candidates:
             u0 = np.clip(u0, ulo + 1e-12 * (uhi - ulo), uhi - 1e-12 * (uhi - ulo))
             sol = least_squares(fun, u0, bounds=(ulo, uhi), x_scale="jac", max_nfev=400)
-            if best is None or sol.cost < best.cost:
-                best = sol
-            if best.cost < 1e-10:
+            solutions.append(sol)
+            if sol.cost < 1e-10 and not targets.limit_cycle_bands:
                 break
+        solutions.sort(key=lambda s: s.cost)
+        best = solutions[0]
+        if targets.limit_cycle_bands:
+            # Stage 2: simulated targets. The linear targets leave a family of solutions;
+            # start from the member (among the good linear fits) that is best on all targets.
+            full = fun_for(targets)
+            good = [s for s in solutions if s.cost <= max(1e-8, 10 * solutions[0].cost)][:6]
+            start_x = min(good, key=lambda s: float(np.sum(full(s.x) ** 2))).x
+            best = least_squares(full, start_x, bounds=(ulo, uhi), x_scale="jac",
+                                 diff_step=1e-4, max_nfev=60)
     fitted = params_at(best.x)
     freed = "; ".join(f"{n} in [{targets.free[n][0]:g}, {targets.free[n][1]:g}]" for n in names)
     fitted = fitted.replace(

@@ -22,7 +22,7 @@ def test_calibrate_from_literal_meets_all_targets(tmp_path, capsys):
                "--out", str(out), "--json", "--starts", "8"])
     d = json.loads(capsys.readouterr().out)
     assert rc == 0 and d["all_met"]
-    assert len(d["targets"]) == 5 and all(t["residual"] is not None for t in d["targets"])
+    assert len(d["targets"]) == 6 and all(t["residual"] is not None for t in d["targets"])
     p = load_preset_file(out)
     assert p.name == "fitted"
     for name, (lo, hi) in d["bounds"].items():

@@ -141,3 +141,121 @@ def cmd_demo(args):
 def cmd_bench(args):
     from .. import bench
     return bench.main(quick=args.quick)
+
+
+def _check_out(path_str, option, suffix):
+    path = Path(path_str)
+    if path.suffix.lower() != suffix:
+        raise UserInputError(option, path_str, f"a {suffix} file name")
+    if not path.parent.exists():
+        raise UserInputError(option, path_str, "a file in an existing directory")
+    return path
+
+
+def cmd_bifurcation(args):
+    from ..analysis.bifurcation import UNITS, sweep
+    from ..io.analysis import write_bifurcation
+    params = load_preset(args.preset)
+    out = _check_out(args.out, "--out", ".parquet")
+    plot = _check_out(args.plot, "--plot", ".png") if args.plot else None
+    lo = require_nonnegative("--from", args.lo)
+    hi = require_positive("--to", args.hi)
+    if hi <= lo:
+        raise UserInputError("--to", hi, f"a value above --from ({lo:g})")
+    if args.vary == "beta" and lo <= 0:
+        raise UserInputError("--from", lo, "a speed ratio > 0")
+    if args.vary == "load" and lo <= 0:
+        raise UserInputError("--from", lo, "a load > 0 kN")
+    if args.vary == "damping" and hi >= 1:
+        raise UserInputError("--to", hi, "a damping ratio < 1")
+    if args.points < 3:
+        raise UserInputError("--points", args.points, "an integer >= 3")
+    beta = 1.6 if args.beta is None else require_positive("--beta", args.beta)
+    load_n = (params.wheel_load_n_default if args.load_kn is None
+              else require_positive("--load-kn", args.load_kn) * 1e3)
+    xi = (params.damping_ratio_default if args.damping_ratio is None
+          else require_nonnegative("--damping-ratio", args.damping_ratio))
+    window = require_positive("--window-s", args.window_s)
+    res = sweep(params, args.vary, np.linspace(lo, hi, args.points), beta=beta, load_n=load_n,
+                damping_ratio=xi, window_s=window)
+    options = {k: v for k, v in vars(args).items() if k not in ("json",)}
+    write_bifurcation(out, res, params, options)
+    if plot:
+        from ..plots.dynamics import plot_bifurcation
+        plot_bifurcation(res, plot)
+    unit = UNITS[args.vary][0]
+    obj = {"preset": params.name, "vary": args.vary, "unit": unit, "fixed": res.fixed,
+           "out": str(out), "plot": str(plot) if plot else None, "hopf_points": res.hopf,
+           "linear_hopf": res.linear_hopf,
+           "max_amplitude_m": float(max(res.amplitude_m["up"].max(), res.amplitude_m["down"].max()))}
+    lines = [f"wrote {out}" + (f" and {plot}" if plot else "")]
+    for h in res.hopf:
+        lin = "" if h["linear_value"] is None else f" (linear analysis: {h['linear_value']:.4g})"
+        lines.append(f"  Hopf point {h['value']:.4g} {unit}{lin}: {h['kind']}"
+                     + (", hysteresis" if h["hysteresis"] else ""))
+    if not res.hopf:
+        lines.append("  no Hopf point in the swept range")
+    emit(obj, args.json, "\n".join(lines))
+
+
+def _wheel_options(args, params):
+    speed_kmh = require_positive("--speed-kmh", args.speed_kmh)
+    load_n = None if args.load_kn is None else require_positive("--load-kn", args.load_kn) * 1e3
+    xi = None if args.damping_ratio is None else require_nonnegative("--damping-ratio", args.damping_ratio)
+    if xi is not None and xi >= 1:
+        raise UserInputError("--damping-ratio", xi, "a damping ratio in [0, 1)")
+    kd = None if args.kd is None else require_nonnegative("--kd", args.kd)
+    if kd is not None and kd >= 1:
+        raise UserInputError("--kd", kd, "a dynamic load coefficient in [0, 1)")
+    nd = None if args.nd is None else require_nonnegative("--nd", args.nd)
+    d_m = None
+    if args.diameter_mm is not None:
+        d_mm = require_positive("--diameter-mm", args.diameter_mm)
+        if not 600 <= d_mm <= 1300:
+            raise UserInputError("--diameter-mm", d_mm, "a wheel diameter in 600-1300 mm")
+        d_m = d_mm / 1e3
+    return speed_kmh, load_n, xi, kd, nd, d_m
+
+
+def cmd_simulate(args):
+    from ..analysis.single import force_spectrum, simulate
+    params = load_preset(args.preset)
+    speed_kmh, load_n, xi, kd, nd, d_m = _wheel_options(args, params)
+    revs = require_positive("--revolutions", args.revolutions)
+    if revs < 4:
+        raise UserInputError("--revolutions", revs, "at least 4 revolutions")
+    distance_km = require_positive("--distance-km", args.distance_km)
+    prefix = args.plot_prefix
+    if prefix and not Path(prefix).parent.exists():
+        raise UserInputError("--plot-prefix", prefix, "a prefix in an existing directory")
+    run = simulate(params, speed_kmh, load_n=load_n, damping_ratio=xi, kd=kd, nd=nd,
+                   diameter_m=d_m, revolutions=revs)
+    out = {"preset": params.name, "speed_kmh": speed_kmh, "load_kn": float(run.batch.load_n[0]) / 1e3,
+           "damping_ratio": float(run.batch.damping_ratio[0]),
+           "diameter_mm": float(run.batch.diameter_m[0]) * 1e3,
+           "kd": float(run.batch.dynamic_load_coefficient[0]), "nd": float(run.batch.dynamic_load_ratio[0]),
+           "revolutions": revs, "self_excited": bool(run.self_excited[0]),
+           "frequency_hz": float(run.frequency_hz[0]), "amplitude_m": float(run.amplitude_m[0]),
+           "rotation_hz": float(run.rotation_hz[0]),
+           "frequency_over_rotation": float(run.polygon_order_exact[0])}
+    out.update(_polygon_of_run(params, run, distance_km))
+    if prefix:
+        from ..plots.dynamics import plot_force_spectrum, plot_time_and_phase
+        plot_time_and_phase(run, 0, f"{prefix}_time.png")
+        f, a = force_spectrum(run)
+        marks = [(run.frequency_hz[0], f"f1 = {run.frequency_hz[0]:.2f} Hz")]
+        if run.batch.dynamic_load_coefficient[0] > 0:
+            fnd = run.batch.dynamic_load_ratio[0] * run.rotation_hz[0]
+            marks.append((fnd, f"nd·f2 = {fnd:.1f} Hz"))
+        plot_force_spectrum(f, a, [f"{speed_kmh:g} km/h"], f"{prefix}_spectrum.png", marks=marks)
+        out["plots"] = [f"{prefix}_time.png", f"{prefix}_spectrum.png"]
+    text = (f"{params.name} at {speed_kmh:g} km/h: "
+            + ("SELF-EXCITED" if out["self_excited"] else "stable")
+            + f", amplitude {out['amplitude_m']*1e6:.4g} µm, creep-force line {out['frequency_hz']:.2f} Hz,"
+            f" rotation {out['rotation_hz']:.3f} Hz, f1/f2 = {out['frequency_over_rotation']:.3f}")
+    emit(out, args.json, text)
+
+
+def _polygon_of_run(params, run, distance_km):
+    """Polygon metrics of the run's wear scaled to ``distance_km`` (filled in by the wear model)."""
+    return {}

@@ -59,7 +59,7 @@ class WheelRailParameters:
     dynamic_load_coefficient_default: float = 0.0  # kd, eq. 15
     dynamic_load_ratio_default: float = 1.0  # nd, eq. 15
     # wear (eqs. 1-3); Kw calibrated to field mean wear (docs/wear.md)
-    wear_coefficient_kg_per_j: float = 0.0
+    wear_coefficient_kg_per_n_m: float = 0.0  # Kw of eq. 2 [kg/(N·m)]
     wear_density_kg_per_m3: float = 7800.0
     wear_band_width_m: float = 0.02
     contact_stiffness_n_per_m: float = 0.0

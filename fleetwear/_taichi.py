@@ -1,0 +1,95 @@
+"""The one place that initialises Taichi (``ti.init``), once per process.
+
+Taichi crashes the process (a segfault, not an exception) when ``ti.init`` runs again after
+kernels or fields exist, so every module calls :func:`init` lazily before its first kernel and
+nothing else calls ``ti.init``.
+
+Settings: ``default_fp = f64`` (the dynamics needs double precision), offline cache on (kernels
+compile once per machine), log level warning, and ``fast_math`` on (Taichi's default; it lets
+LLVM fuse multiply-adds, and the engine's own exp/log are written to be exact under it, see
+``docs/performance.md``). The CPU thread count comes from the argument, else the environment
+variable ``FLEETWEAR_THREADS``, else all cores.
+"""
+from __future__ import annotations
+
+import os
+import threading
+
+ENV_THREADS = "FLEETWEAR_THREADS"
+
+_lock = threading.Lock()
+_active: dict | None = None  # {"arch": str, "threads": int} once initialised
+
+
+def _requested_threads(threads) -> int:
+    if threads is None:
+        env = os.environ.get(ENV_THREADS, "").strip()
+        if env:
+            threads = env
+    if threads is None:
+        return os.cpu_count() or 1
+    try:
+        n = int(threads)
+    except (TypeError, ValueError):
+        raise ValueError(f"{ENV_THREADS} / threads: got {threads!r}, expected a positive integer") from None
+    if n < 1:
+        raise ValueError(f"{ENV_THREADS} / threads: got {threads!r}, expected a positive integer")
+    return n
+
+
+def init(threads: int | None = None, arch: str = "cpu"):
+    """Initialise Taichi once for this process and return the ``taichi`` module.
+
+    Parameters
+    ----------
+    threads : int, optional
+        CPU threads for parallel loops; default ``$FLEETWEAR_THREADS`` or all cores.
+    arch : {"cpu", "gpu", "cuda", "vulkan"}
+        Taichi backend. The engine is written and tested for ``"cpu"``.
+
+    A second call is a no-op when its arguments agree with (or leave unset) the active
+    settings, and raises ``RuntimeError`` when they ask for different ones: Taichi cannot be
+    re-initialised safely inside one process (start a new process instead).
+    """
+    global _active
+    import taichi as ti
+
+    with _lock:
+        if _active is not None:
+            if threads is not None and int(threads) != _active["threads"]:
+                raise RuntimeError(
+                    f"Taichi is already initialised with {_active['threads']} threads in this process; "
+                    f"cannot switch to {threads} (run a new process, e.g. with {ENV_THREADS}={threads})")
+            if arch != _active["arch"]:
+                raise RuntimeError(f"Taichi is already initialised on arch {_active['arch']!r}; cannot switch to {arch!r}")
+            return ti
+        if _taichi_running(ti):
+            # someone called ti.init directly (a script, a debugging session): adopt it
+            cfg = ti.lang.impl.current_cfg()
+            _active = {"arch": arch, "threads": int(cfg.cpu_max_num_threads)}
+            return ti
+        n = _requested_threads(threads)
+        archs = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
+        if arch not in archs:
+            raise ValueError(f"arch: got {arch!r}, expected one of {', '.join(archs)}")
+        ti.init(arch=archs[arch], default_fp=ti.f64, cpu_max_num_threads=n, offline_cache=True,
+                log_level=ti.WARN, fast_math=True)
+        _active = {"arch": arch, "threads": n}
+        return ti
+
+
+def _taichi_running(ti) -> bool:
+    try:
+        return ti.lang.impl.get_runtime().prog is not None
+    except Exception:  # pragma: no cover - private API moved
+        return False
+
+
+def active_threads() -> int | None:
+    """CPU threads Taichi runs with, or None before :func:`init`."""
+    return None if _active is None else _active["threads"]
+
+
+def is_initialised() -> bool:
+    """Whether :func:`init` has run in this process."""
+    return _active is not None

@@ -1,0 +1,177 @@
+"""Benchmark of the fleet dynamics engines: ``python -m fleetwear.bench`` (``make bench``).
+
+Throughput is reported as *wheel-seconds per second*: simulated seconds × wheels per second of
+wall-clock time, compile time excluded (every engine runs a warm-up window first), best of a
+few repeats. The wheels span the unstable window (speeds uniform in 30-340 km/h, calibrated
+preset), start from steady sliding + 1e-8 m, and all engines use the same scheme and step
+(Taichi, NumPy) or the Radau reference (SciPy, a few wheels, one at a time, scaled per
+wheel). ``max_rel_error`` is the largest relative error of the limit-cycle amplitude against
+Radau on a small sample of those wheels (the same for every fleet size: the scheme and the
+step are the same). Absolute numbers on a shared machine are noise; compare ratios from one run.
+
+Prints ONE JSON object::
+
+    {"threads": T,
+     "dynamics": [{"wheels": N, "engine": "taichi"|"numpy"|"scipy",
+                   "wheel_seconds_per_second": X, "max_rel_error": E}, ...],
+     "ratios": {"taichi_over_numpy_4096": R1, "taichi_over_scipy": R2},
+     "settings": {...}}
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+import time
+
+import numpy as np
+
+from .engine.base import DEFAULT_DT_S
+from .presets import DEFAULT_PRESET, load_preset
+
+SPEED_RANGE_KMH = (30.0, 340.0)
+ACCURACY_SPEEDS_KMH = (60.0, 150.0, 240.0, 330.0)
+
+
+def _fleet(params, n):
+    from .engine.batch import EngineState, WheelBatch
+    batch = WheelBatch.from_values(params, speed_kmh=np.linspace(*SPEED_RANGE_KMH, n))
+    return batch, EngineState.steady_sliding(params, batch, perturbation_m=1e-8)
+
+
+def _best_wall(fn, repeats):
+    best = np.inf
+    for _ in range(max(1, repeats)):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def _rounded(x, digits=4):
+    return float(f"{x:.{digits}g}")
+
+
+def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRESET, dt_s=DEFAULT_DT_S,
+                  repeats=3, numpy_repeats=2, radau_wheels=2, radau_duration_s=0.01,
+                  accuracy_speeds_kmh=ACCURACY_SPEEDS_KMH, accuracy_duration_s=0.06, threads=None,
+                  lanes=16, interleave=4, log=None) -> dict:
+    """Time the Taichi, NumPy and SciPy-Radau engines; returns the dict that :func:`main` prints.
+
+    Parameters
+    ----------
+    sizes : fleet sizes (wheels) for Taichi and NumPy
+    duration_s : simulated window per timed run [s]
+    preset : preset name or path
+    dt_s : step of the Taichi and NumPy engines [s]
+    repeats, numpy_repeats : timed runs per size (the best counts)
+    radau_wheels, radau_duration_s : wheels and window [s] of the Radau timing (one wheel per solve)
+    accuracy_speeds_kmh, accuracy_duration_s : the sample for ``max_rel_error`` (start 1e-7 m off
+        steady sliding, so the unstable wheels are near their limit cycle), window [s]
+    threads : Taichi CPU threads (default: ``$FLEETWEAR_THREADS`` or all cores)
+    lanes, interleave : block shape of the Taichi kernel
+    log : callable for progress lines (e.g. ``print`` to stderr), or None
+    """
+    from . import _taichi
+    _taichi.init(threads)
+    from .engine.batch import EngineState, WheelBatch
+    from .engine.numpy_reference import NumpyEngine
+    from .engine.scipy_reference import RadauReference
+    from .engine.taichi_engine import TaichiEngine
+
+    say = log or (lambda *a: None)
+    p = load_preset(preset)
+    tengine = TaichiEngine(p, dt_s=dt_s, lanes=lanes, interleave=interleave)
+    nengine = NumpyEngine(p, dt_s=dt_s)
+
+    # accuracy sample against Radau (same sample for every fleet size)
+    acc_batch = WheelBatch.from_values(p, speed_kmh=np.asarray(accuracy_speeds_kmh, dtype=float))
+    acc_state = EngineState.steady_sliding(p, acc_batch, perturbation_m=1e-7)
+    say(f"Radau reference on {acc_batch.n_wheels} wheels, {accuracy_duration_s} s ...")
+    ref = RadauReference(p, dt_s=dt_s).run(acc_batch, acc_state, accuracy_duration_s, record_every=2, record=("x",))
+    errors, freq_errors = {}, {}
+    for name, eng in (("taichi", tengine), ("numpy", nengine)):
+        r = eng.run(acc_batch, acc_state, accuracy_duration_s, record_every=2, record=("x",))
+        errors[name] = float(np.max(np.abs(r.amplitude_m / ref.amplitude_m - 1.0)))
+        freq_errors[name] = float(np.max(np.abs(r.frequency_hz() / ref.frequency_hz() - 1.0)))
+
+    rows = []
+    rates = {}
+    for n in sizes:
+        batch, state = _fleet(p, n)
+        tengine.run(batch, state, 10 * dt_s)  # warm-up: compile / load from the offline cache
+        wall = _best_wall(lambda: tengine.run(batch, state, duration_s), repeats)
+        rates[("taichi", n)] = n * duration_s / wall
+        say(f"taichi {n:6d} wheels: {rates[('taichi', n)]:.4g} wheel-s/s")
+        nengine.run(batch, state, 10 * dt_s)
+        wall = _best_wall(lambda: nengine.run(batch, state, duration_s), numpy_repeats)
+        rates[("numpy", n)] = n * duration_s / wall
+        say(f"numpy  {n:6d} wheels: {rates[('numpy', n)]:.4g} wheel-s/s")
+        for eng in ("taichi", "numpy"):
+            rows.append({"wheels": int(n), "engine": eng,
+                         "wheel_seconds_per_second": _rounded(rates[(eng, n)]),
+                         "max_rel_error": _rounded(errors[eng], 3)})
+
+    # Radau: one wheel per solve, as it would be used on its own
+    batch, state = _fleet(p, max(radau_wheels, 1) * 8)
+    pick = np.linspace(1, batch.n_wheels - 2, max(radau_wheels, 1)).astype(int)
+    radau = RadauReference(p, dt_s=dt_s)
+    wall = 0.0
+    for i in pick:
+        t = time.perf_counter()
+        radau.run(batch.subset([i]), state.subset([i]), radau_duration_s)
+        wall += time.perf_counter() - t
+    rates["scipy"] = len(pick) * radau_duration_s / wall
+    say(f"scipy  {len(pick)} wheels: {rates['scipy']:.4g} wheel-s/s")
+    rows.append({"wheels": int(len(pick)), "engine": "scipy",
+                 "wheel_seconds_per_second": _rounded(rates["scipy"]), "max_rel_error": 0.0})
+
+    ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
+    ratios = {
+        f"taichi_over_numpy_{ref_n}": _rounded(rates[("taichi", ref_n)] / rates[("numpy", ref_n)]),
+        "taichi_over_scipy": _rounded(rates[("taichi", ref_n)] / rates["scipy"]),
+    }
+    return {
+        "threads": int(_taichi.active_threads()),
+        "dynamics": rows,
+        "ratios": ratios,
+        "settings": {
+            "preset": p.name, "dt_s": dt_s, "window_s": duration_s, "speed_range_kmh": list(SPEED_RANGE_KMH),
+            "repeats": repeats, "lanes": lanes, "interleave": interleave,
+            "radau": {"wheels": int(len(pick)), "window_s": radau_duration_s, "rtol": radau.rtol},
+            "accuracy_sample": {"speeds_kmh": [float(v) for v in accuracy_speeds_kmh],
+                                "window_s": accuracy_duration_s,
+                                "max_rel_frequency_error": {k: _rounded(v, 3) for k, v in freq_errors.items()}},
+        },
+    }
+
+
+#: ``--quick``: a smoke test of the whole benchmark in well under a minute.
+QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=1, radau_duration_s=0.002, accuracy_duration_s=0.02)
+
+
+def main(argv=None, quick=False) -> int:
+    """Command line: print the JSON object of :func:`run_benchmark` on stdout (progress on stderr)."""
+    ap = argparse.ArgumentParser(prog="python -m fleetwear.bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 4096, 16384], help="fleet sizes [wheels]")
+    ap.add_argument("--window", type=float, default=0.02, help="simulated window per timed run [s]")
+    ap.add_argument("--threads", type=int, default=None, help="Taichi CPU threads (default $FLEETWEAR_THREADS or all)")
+    ap.add_argument("--preset", default=DEFAULT_PRESET)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    ap.add_argument("--quick", action="store_true", help="small sizes and windows (a smoke test)")
+    args = ap.parse_args([] if argv is None and quick else argv)
+    log = None if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
+    kwargs = dict(sizes=tuple(args.sizes), duration_s=args.window, repeats=args.repeats)
+    if quick or args.quick:
+        kwargs.update(QUICK)
+    # Taichi prints banners on stdout: keep stdout for the one JSON object
+    with contextlib.redirect_stdout(sys.stderr):
+        result = run_benchmark(preset=args.preset, threads=args.threads, log=log, **kwargs)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""Parquet outputs of the analyses (bifurcation sweeps), through pyarrow with explicit schemas.
+
+File metadata: ``fleetwear.config`` (the preset TOML and the analysis options, as JSON),
+``fleetwear.version``, ``fleetwear.seed`` (0: the analyses are deterministic).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow as pa
+
+from .parquet import LifecycleWriter
+
+
+def _f(name, type_):
+    return pa.field(name, type_, nullable=False)
+
+
+BIFURCATION_SCHEMA = pa.schema([
+    _f("vary", pa.string()),
+    _f("value", pa.float64()),  # β [-], P0 [kN] or ξ [-]
+    _f("sweep", pa.string()),  # "up" or "down"
+    _f("amplitude_m", pa.float64()),
+    _f("growth_rate_per_s", pa.float64()),
+    _f("frequency_hz", pa.float64()),
+    _f("self_excited", pa.bool_()),
+    _f("linear_growth_rate_per_s", pa.float64()),
+])
+
+
+def analysis_metadata(params, options: dict) -> dict:
+    return {"fleetwear.config": params.to_toml() + "\n# options: " + json.dumps(options, default=str),
+            "fleetwear.seed": 0, "fleetwear.preset": params.name}
+
+
+def write_bifurcation(path, res, params, options: dict) -> None:
+    """Both sweeps of a :class:`~fleetwear.analysis.bifurcation.SweepResult`, one row group each."""
+    meta = analysis_metadata(params, options)
+    meta["fleetwear.hopf"] = json.dumps(res.hopf)
+    with LifecycleWriter(path, BIFURCATION_SCHEMA, meta) as w:
+        for d in ("up", "down"):
+            n = res.values.size
+            w.write({"vary": np.array([res.vary] * n), "value": res.values, "sweep": np.array([d] * n),
+                     "amplitude_m": res.amplitude_m[d], "growth_rate_per_s": res.growth_rate_per_s[d],
+                     "frequency_hz": np.nan_to_num(res.frequency_hz[d], nan=0.0),
+                     "self_excited": res.oscillating(d),
+                     "linear_growth_rate_per_s": res.linear_growth_rate_per_s})
