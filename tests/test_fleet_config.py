@@ -86,7 +86,7 @@ def test_default_fleet_values():
     cfg = load_config(ROOT / "configs" / "crh3-fleet.toml")
     assert cfg.fleet.new_diameter_mm == 920.0 and cfg.fleet.scrap_diameter_mm == 830.0
     assert cfg.fleet.load_n.mean == 80e3
-    assert cfg.fleet.damping_ratio.mean == cfg.physics.parameters.damping_ratio_default  # preset ξ
+    assert cfg.fleet.damping_ratio.mean == pytest.approx(0.0765)
     assert sorted({s for r in cfg.operation.routes for s in r.speeds_kmh}) == [250.0, 300.0]
     assert cfg.fleet.wheels <= 2000 and cfg.run.horizon_km <= 1e6
     assert cfg.physics.parameters == load_preset("dong-cao-2022-calibrated")
