@@ -259,3 +259,17 @@ def cmd_simulate(args):
 def _polygon_of_run(params, run, distance_km):
     """Polygon metrics of the run's wear scaled to ``distance_km`` (filled in by the wear model)."""
     return {}
+
+
+def cmd_paper(args):
+    from ..analysis import paper
+    params = load_preset(args.preset)
+    only = None
+    if args.only:
+        only = [s.strip() for s in args.only.split(",") if s.strip()]
+        bad = [s for s in only if s not in paper.FIGURES]
+        if bad:
+            raise UserInputError("--only", bad[0], f"one of {', '.join(paper.FIGURES)}")
+    found = paper.reproduce(params, args.out, only)
+    emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
+         f"wrote {', '.join(found)} into {args.out}")

@@ -105,6 +105,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="distance the window's wear is scaled to [km]")
     p.add_argument("--plot-prefix", help="write PREFIX_time.png, PREFIX_spectrum.png, PREFIX_polar.png")
 
+    p = cmd("paper", "reproduce the paper's figures (PNG + Parquet) into --out")
+    p.add_argument("--preset", default=DEFAULT_PRESET)
+    p.add_argument("--out", default="reports/paper")
+    p.add_argument("--only", help="comma-separated subset, e.g. fig5,fig9")
+
     p = cmd("demo", "the default study: writes figures into --out")
     p.add_argument("--out", default="reports")
     p.add_argument("--preset", default=DEFAULT_PRESET)

@@ -1,0 +1,101 @@
+"""Reproduce the figures of Dong & Cao (2022) into one folder (``fleetwear paper``).
+
+Each figure function writes PNG files (and Parquet data where the figure has any) and returns
+a dict of the numbers it found, which ``fleetwear paper --json`` prints.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..physics import stability
+from .bifurcation import sweep
+from .single import force_spectrum, simulate
+
+FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8ab", "fig9", "fig10a")
+
+
+def fig4(params, out: Path) -> dict:
+    from ..plots.stability import plot_critical_curves
+    path = plot_critical_curves(params, out / "fig4_critical_curves.png")
+    return {"png": str(path)}
+
+
+def _bifurcation(params, out, name, vary, values, **fixed):
+    from ..io.analysis import write_bifurcation
+    from ..plots.dynamics import plot_bifurcation
+    res = sweep(params, vary, values, **fixed)
+    write_bifurcation(out / f"{name}.parquet", res, params, {"vary": vary, **fixed})
+    plot_bifurcation(res, out / f"{name}.png")
+    return {"png": str(out / f"{name}.png"), "hopf_points": res.hopf, "linear_hopf": res.linear_hopf}
+
+
+def fig5(params, out):
+    return _bifurcation(params, out, "fig5_bifurcation_beta", "beta", np.linspace(0.1, 2.0, 39),
+                        load_n=params.wheel_load_n_default)
+
+
+def fig7(params, out):
+    return _bifurcation(params, out, "fig7_bifurcation_load", "load", np.linspace(65, 80, 31), beta=1.6)
+
+
+def fig9(params, out):
+    return _bifurcation(params, out, "fig9_bifurcation_damping", "damping", np.linspace(0, 0.15, 31),
+                        beta=1.6, load_n=params.wheel_load_n_default)
+
+
+def fig6(params, out):
+    """Time histories and phase portraits at 36, 180, 324 km/h (the paper's) and at 27 and
+    342 km/h (β = 0.15, 1.9: clearly stable; 36 and 324 sit on the Hopf points)."""
+    from ..plots.dynamics import plot_time_and_phase
+    speeds = np.array([27.0, 36.0, 180.0, 324.0, 342.0])
+    run = simulate(params, speeds, revolutions=12)
+    found = {}
+    for i, v in enumerate(speeds):
+        path = out / f"fig6_time_phase_{v:.0f}kmh.png"
+        plot_time_and_phase(run, i, path)
+        found[f"{v:.0f}"] = {"self_excited": bool(run.self_excited[i]),
+                             "amplitude_m": float(run.amplitude_m[i]), "png": str(path)}
+    return found
+
+
+def fig8ab(params, out):
+    """Creep-force spectra with the vertical dynamic force of eq. 15 (β = 1.6, P0 = 80 kN)."""
+    from ..plots.dynamics import plot_force_spectrum
+    kd = np.array([0.0025, 0.025, 0.25])
+    found = {}
+    speed = params.speed_kmh_from_beta(1.6)
+    for nd in (1.0, 3.0):
+        run = simulate(params, np.full(3, speed), kd=kd, nd=np.full(3, nd), revolutions=40)
+        f, a = force_spectrum(run)
+        f2 = run.rotation_hz[0]
+        plot_force_spectrum(f, a, [f"kd = {k:g}, nd = {nd:g}" for k in kd],
+                            out / f"fig8_spectrum_nd{nd:.0f}.png", fmax_hz=700,
+                            title=f"Creep-force spectrum, β = 1.6, nd = {nd:g} (Fig. 8)",
+                            marks=[(nd * f2, f"nd·f2 = {nd * f2:.1f} Hz"),
+                                   (run.frequency_hz[0], f"f1 = {run.frequency_hz[0]:.1f} Hz")])
+        found[f"nd{nd:.0f}"] = {"self_excited_line_hz": run.frequency_hz.tolist()}
+    return found
+
+
+def fig10a(params, out):
+    """Creep-force spectra across the unstable window (the "fixed frequency", §5.1)."""
+    from ..plots.dynamics import plot_force_spectrum
+    speeds = np.array([198.0, 234.0, 252.0, 270.0, 288.0, 308.0])
+    run = simulate(params, speeds, revolutions=30)
+    f, a = force_spectrum(run)
+    plot_force_spectrum(f, a, [f"{v:.0f} km/h: {fl:.2f} Hz" for v, fl in zip(speeds, run.frequency_hz)],
+                        out / "fig10a_spectra.png", fmax_hz=800,
+                        title="Creep-force spectra in the unstable window (Fig. 10a)")
+    lin = stability.growth_rate(params, speeds / 3.6, params.wheel_load_n_default,
+                                params.damping_ratio_default)[1]
+    return {"speeds_kmh": speeds.tolist(), "line_hz": run.frequency_hz.tolist(),
+            "linear_frequency_hz": lin.tolist(), "png": str(out / "fig10a_spectra.png")}
+
+
+def reproduce(params, out_dir, only=None) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = only or FIGURES
+    return {name: globals()[name](params, out) for name in names}
