@@ -1,12 +1,18 @@
 """From dynamics windows to mileage: the wheel's out-of-round profile grows by wear.
 
 A dynamics window of R revolutions gives the creep force binned by the wheel-fixed angle θ,
-hence the wear per revolution ``Δr(θ) = Kw F̄(θ) / (ρ b)`` (eq. 2 of Dong & Cao 2022). A
-mileage step of ``step_km`` multiplies it by the step's revolutions ``1000 step_km / (π D)``.
-The windows of successive steps continue one another (warm start: the dynamics state and the
-wheel angle carry over), so a vibration whose phase drifts against the wheel (f1/f2 far from
-a whole number) spreads its wear round the wheel from window to window and step to step,
-while a phase-locked one (f1/f2 ≈ N) piles up at the same angles. See ``docs/wear.md``.
+averaged over the R passes: the wear per revolution ``Δr(θ) = Kw F̄(θ) / (ρ b)`` (eq. 2 of
+Dong & Cao 2022). Inside the window a vibration whose phase drifts against the wheel
+(f1/f2 = N + δ, δ ≠ 0) spreads its wear round the wheel, so its order-N part shrinks like
+``|sin(π δ R) / (R sin(π δ))|``; a phase-locked one (δ ≈ 0) keeps it. A mileage step of
+``step_km`` multiplies the per-revolution pattern by the step's revolutions
+``1000 step_km / (π D)`` in the wheel-fixed frame.
+
+Every step's window starts the same way: a spin-up from steady sliding (not counted), then
+the measured window from wheel angle θ = 0. The per-revolution pattern is therefore a
+function of the operating point and of the current profile alone, which makes the result
+independent of the mileage step (tested), and a wheel that keeps its operating point wears
+the same pattern into the same place: that is how phase lock builds up. See ``docs/wear.md``.
 """
 from __future__ import annotations
 
@@ -53,13 +59,52 @@ def window_duration_s(batch: WheelBatch, revolutions, dt_s) -> float:
     return float(np.ceil(revolutions / f2.min() / dt_s) * dt_s)
 
 
-def apply_window_wear(params, profiles: WheelProfiles, result, step_km) -> np.ndarray:
+def angle_bin_visits(theta0_rad, angle_step_rad, n_steps, n_bins, chunk=128):
+    """Steps that fell in each wheel-angle bin during a window, (n, K).
+
+    The engines bin step j at its mid-angle ``θ0 + (j + ½) Ω dt`` (mod 2π). A bin spans a
+    non-integer number of steps, so its visit count varies by ±1 round the wheel; dividing the
+    binned force by it (:func:`bin_average_force`) removes that sampling noise, which would
+    otherwise print a spurious pattern of ~1 % of the mean wear into the profile.
+    """
+    th0 = np.atleast_1d(np.asarray(theta0_rad, dtype=float))
+    dth = np.broadcast_to(np.asarray(angle_step_rad, dtype=float), th0.shape)
+    scale = n_bins / (2.0 * np.pi)
+    out = np.zeros((th0.size, n_bins))
+    for lo in range(0, th0.size, chunk):
+        a = (th0[lo:lo + chunk] + 0.5 * dth[lo:lo + chunk]) * scale  # bin units at step 0
+        b = dth[lo:lo + chunk] * scale  # bins per step (< 1)
+        m0 = np.floor(a)
+        span = int(np.max(np.floor(a + (n_steps - 1) * b) - m0)) + 1
+        M = m0[:, None] + np.arange(span)[None, :]
+        first = np.clip(np.ceil((M - a[:, None]) / b[:, None]), 0, n_steps)
+        last = np.clip(np.ceil((M + 1 - a[:, None]) / b[:, None]), 0, n_steps)
+        k = np.mod(M, n_bins).astype(np.int64)
+        rows = np.broadcast_to(np.arange(k.shape[0])[:, None], k.shape)
+        np.add.at(out[lo:lo + chunk], (rows, k), last - first)
+    return out
+
+
+def bin_average_force(result, theta0_rad=0.0):
+    """Mean creep force over the visits of each wheel-angle bin [N], (n, K)."""
+    n_bins = result.angle_bins
+    dth = result.revolutions * 2.0 * np.pi / result.steps
+    visits = angle_bin_visits(np.broadcast_to(theta0_rad, dth.shape), dth, result.steps, n_bins)
+    weight = dth * n_bins / (2.0 * np.pi)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = result.force_angle_sum_n / (visits * weight[:, None])
+    # a bin that no step reached (cannot happen with >= 1 step per bin) takes the wheel mean
+    fallback = (result.force_angle_sum_n.sum(axis=1) / (visits * weight[:, None]).sum(axis=1))
+    return np.where(visits > 0, mean, fallback[:, None])
+
+
+def apply_window_wear(params, profiles: WheelProfiles, result, step_km, theta0_rad=0.0) -> np.ndarray:
     """Remove the wear of ``step_km`` [km], scaled from the window ``result``; in place.
 
     Returns the mean radial wear of the step per wheel [m]. Wear is never negative: the
     radius at every θ can only decrease (eq. 3).
     """
-    per_rev = wear.wear_depth_per_pass(result.mean_force_by_angle_n(), params.wear_coefficient_kg_per_n_m,
+    per_rev = wear.wear_depth_per_pass(bin_average_force(result, theta0_rad), params.wear_coefficient_kg_per_n_m,
                                        params.wear_density_kg_per_m3, params.wear_band_width_m)
     revs = step_km * wear.revolutions_per_km(profiles.diameter_m)
     depth = np.maximum(per_rev, 0.0) * revs[:, None]
@@ -94,17 +139,39 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
+SPINUP_S = 0.3  # from steady sliding + 10 nm to the limit cycle (growth 50-300 1/s) [s]
+
+
+def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revolutions,
+                contact_stiffness_n_per_m=0.0, spinup_s=SPINUP_S, perturbation_m=1e-8):
+    """One measured window of ``revolutions`` turns after a spin-up, binned by wheel angle.
+
+    Returns the :class:`~fleetwear.engine.batch.WindowResult` of the measured window (with the
+    creep-force history recorded every 4 steps, for the line frequency).
+    """
+    kc = float(contact_stiffness_n_per_m)
+    prof = profiles.deviation_m if kc > 0 else None
+    state = EngineState.steady_sliding(params, batch, perturbation_m=perturbation_m)
+    spin = engine.run(batch, state, float(np.ceil(spinup_s / engine.dt_s) * engine.dt_s),
+                      radius_profile_m=prof, contact_stiffness_n_per_m=kc)
+    s = spin.state
+    start = EngineState(s.x_m, s.v_m_s, s.z_m, s.force_n, s.t_s, np.zeros_like(s.theta_rad))
+    return engine.run(batch, start, window_duration_s(batch, revolutions, engine.dt_s), record_every=4,
+                      record=("force",), angle_bins=profiles.deviation_m.shape[1],
+                      radius_profile_m=prof, contact_stiffness_n_per_m=kc)
+
+
 def evolve(params, speed_kmh, diameter_m=None, distance_km=50_000.0, step_km=5_000.0,
            revolutions=20.0, load_n=None, damping_ratio=None, kd=None, nd=None,
-           contact_stiffness_n_per_m=None, n_bins=N_BINS, engine=None, profiles=None,
-           perturbation_m=1e-8) -> GrowthHistory:
+           contact_stiffness_n_per_m=None, n_bins=N_BINS, engine=None, profiles=None) -> GrowthHistory:
     """Grow the polygons of wheels run at fixed operating points over ``distance_km``.
 
-    Each of the ``distance_km / step_km`` steps runs one window of ``revolutions`` turns
-    (continuing the previous one) and removes its wear scaled to the step. With a contact
-    stiffness (the preset's by default) the current profile feeds back into the load.
+    Each of the ``distance_km / step_km`` steps runs :func:`wear_window` and removes its wear
+    scaled to the step. With a contact stiffness (the preset's by default, 0 = off) the
+    current profile feeds back into the load, so the pattern changes as the polygon grows.
     """
     from ..engine.taichi_engine import TaichiEngine
+    from .single import self_excited_line_hz
     engine = engine or TaichiEngine(params)
     batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=load_n,
                                    damping_ratio=damping_ratio, dynamic_load_coefficient=kd,
@@ -114,18 +181,17 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=50_000.0, step_km=5_0
     n_steps = int(round(distance_km / step_km))
     if n_steps < 1 or abs(n_steps * step_km - distance_km) > 1e-6 * distance_km:
         raise ValueError(f"distance_km = {distance_km} must be a whole number of steps of {step_km} km")
-    state = EngineState.steady_sliding(params, batch, perturbation_m=perturbation_m)
-    hist = {k: [] for k in ("amp", "d", "ex", "f")}
-    duration = window_duration_s(batch, revolutions, engine.dt_s)
-    for _ in range(n_steps):
-        res = engine.run(batch, state, duration, record_every=4, record=("force",), angle_bins=n_bins,
-                         radius_profile_m=profiles.deviation_m if kc > 0 else None,
-                         contact_stiffness_n_per_m=kc)
-        state = res.state
-        apply_window_wear(params, profiles, res, step_km)
+    hist = {k: [] for k in ("amp", "d", "ex", "f", "wear")}
+    res = None
+    for k in range(n_steps):
+        if res is None or kc > 0:  # without feedback every window is the same: run it once
+            res = wear_window(engine, params, batch, profiles, revolutions, kc)
+            line = self_excited_line_hz(res, 0.5 * params.natural_frequency_hz)
+        hist["wear"].append(apply_window_wear(params, profiles, res, step_km))
         hist["amp"].append(polygon.order_spectrum(profiles.deviation_m))
         hist["d"].append(profiles.diameter_m.copy())
         hist["ex"].append(res.self_excited())
-        hist["f"].append(res.frequency_hz(signal="force", last_fraction=0.5))
+        hist["f"].append(line)
     return GrowthHistory(step_km * np.arange(1, n_steps + 1), np.array(hist["amp"]), np.array(hist["d"]),
-                         np.array(hist["ex"]), np.array(hist["f"]), profiles)
+                         np.array(hist["ex"]), np.array(hist["f"]), profiles,
+                         extra={"mean_wear_m": np.array(hist["wear"]), "last_window": res})
