@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 import time
 
@@ -54,7 +55,7 @@ def _rounded(x, digits=4):
 
 
 def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRESET, dt_s=DEFAULT_DT_S,
-                  repeats=3, numpy_repeats=2, radau_wheels=2, radau_duration_s=0.01,
+                  repeats=5, numpy_repeats=5, radau_wheels=2, radau_duration_s=0.01,
                   accuracy_speeds_kmh=ACCURACY_SPEEDS_KMH, accuracy_duration_s=0.06, threads=None,
                   lanes=16, interleave=4, log=None) -> dict:
     """Time the Taichi, NumPy and SciPy-Radau engines; returns the dict that :func:`main` prints.
@@ -65,7 +66,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     duration_s : simulated window per timed run [s]
     preset : preset name or path
     dt_s : step of the Taichi and NumPy engines [s]
-    repeats, numpy_repeats : timed runs per size (the best counts)
+    repeats, numpy_repeats : timed runs per size, alternating between the engines (the best counts)
     radau_wheels, radau_duration_s : wheels and window [s] of the Radau timing (one wheel per solve)
     accuracy_speeds_kmh, accuracy_duration_s : the sample for ``max_rel_error`` (start 1e-7 m off
         steady sliding, so the unstable wheels are near their limit cycle), window [s]
@@ -81,6 +82,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     from .engine.taichi_engine import TaichiEngine
 
     say = log or (lambda *a: None)
+    load_before = os.getloadavg()[0]
     p = load_preset(preset)
     tengine = TaichiEngine(p, dt_s=dt_s, lanes=lanes, interleave=interleave)
     nengine = NumpyEngine(p, dt_s=dt_s)
@@ -101,13 +103,17 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     for n in sizes:
         batch, state = _fleet(p, n)
         tengine.run(batch, state, 10 * dt_s)  # warm-up: compile / load from the offline cache
-        wall = _best_wall(lambda: tengine.run(batch, state, duration_s), repeats)
-        rates[("taichi", n)] = n * duration_s / wall
-        say(f"taichi {n:6d} wheels: {rates[('taichi', n)]:.4g} wheel-s/s")
         nengine.run(batch, state, 10 * dt_s)
-        wall = _best_wall(lambda: nengine.run(batch, state, duration_s), numpy_repeats)
-        rates[("numpy", n)] = n * duration_s / wall
-        say(f"numpy  {n:6d} wheels: {rates[('numpy', n)]:.4g} wheel-s/s")
+        # alternate the engines so that both sample the same spells of a shared machine
+        best = {"taichi": np.inf, "numpy": np.inf}
+        for rep in range(max(repeats, numpy_repeats)):
+            if rep < repeats:
+                best["taichi"] = min(best["taichi"], _best_wall(lambda: tengine.run(batch, state, duration_s), 1))
+            if rep < numpy_repeats:
+                best["numpy"] = min(best["numpy"], _best_wall(lambda: nengine.run(batch, state, duration_s), 1))
+        for eng in ("taichi", "numpy"):
+            rates[(eng, n)] = n * duration_s / best[eng]
+            say(f"{eng:6s} {n:6d} wheels: {rates[(eng, n)]:.4g} wheel-s/s")
         for eng in ("taichi", "numpy"):
             rows.append({"wheels": int(n), "engine": eng,
                          "wheel_seconds_per_second": _rounded(rates[(eng, n)]),
@@ -139,6 +145,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
         "settings": {
             "preset": p.name, "dt_s": dt_s, "window_s": duration_s, "speed_range_kmh": list(SPEED_RANGE_KMH),
             "repeats": repeats, "lanes": lanes, "interleave": interleave,
+            "load_average_1min": [_rounded(load_before, 3), _rounded(os.getloadavg()[0], 3)],
             "radau": {"wheels": int(len(pick)), "window_s": radau_duration_s, "rtol": radau.rtol},
             "accuracy_sample": {"speeds_kmh": [float(v) for v in accuracy_speeds_kmh],
                                 "window_s": accuracy_duration_s,
@@ -148,7 +155,8 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
 
 
 #: ``--quick``: a smoke test of the whole benchmark in well under a minute.
-QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=1, radau_duration_s=0.002, accuracy_duration_s=0.02)
+QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, radau_duration_s=0.002,
+             accuracy_duration_s=0.02)
 
 
 def main(argv=None, quick=False) -> int:
@@ -158,12 +166,13 @@ def main(argv=None, quick=False) -> int:
     ap.add_argument("--window", type=float, default=0.02, help="simulated window per timed run [s]")
     ap.add_argument("--threads", type=int, default=None, help="Taichi CPU threads (default $FLEETWEAR_THREADS or all)")
     ap.add_argument("--preset", default=DEFAULT_PRESET)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs per engine and size (best counts)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     ap.add_argument("--quick", action="store_true", help="small sizes and windows (a smoke test)")
     args = ap.parse_args([] if argv is None and quick else argv)
     log = None if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    kwargs = dict(sizes=tuple(args.sizes), duration_s=args.window, repeats=args.repeats)
+    kwargs = dict(sizes=tuple(args.sizes), duration_s=args.window, repeats=args.repeats,
+                  numpy_repeats=args.repeats)
     if quick or args.quick:
         kwargs.update(QUICK)
     # Taichi prints banners on stdout: keep stdout for the one JSON object

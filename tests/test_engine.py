@@ -3,7 +3,6 @@
 Kept short (few wheels, windows of 0.02-0.06 s); the Radau references are computed once per
 session.
 """
-import hashlib
 import os
 import subprocess
 import sys
@@ -159,6 +158,7 @@ def test_numpy_backend_equals_taichi_backend(calibrated, taichi_engine):
     for f in ("x_m", "v_m_s", "z_m", "force_n"):
         assert _rel(getattr(rt, f), getattr(rn, f)) < 1e-9, f
     assert _rel(rt.force_angle_sum_n, rn.force_angle_sum_n) < 1e-9
+    np.testing.assert_array_equal(rt.angle_bin_steps, rn.angle_bin_steps)
     np.testing.assert_allclose(rt.revolutions, rn.revolutions, rtol=1e-15)
 
 
@@ -172,10 +172,9 @@ def test_engines_without_extras_agree_and_bins_average_force(literal, taichi_eng
     assert _rel(rt.state.x_m, rn.state.x_m) < 1e-12
     np.testing.assert_allclose(rt.revolutions, 0.12 * b.angular_speed_rad_s / (2 * np.pi), rtol=1e-12)
     np.testing.assert_allclose(rt.force_angle_sum_n.sum(axis=1) / rt.revolutions / 16, s.force_n, rtol=1e-9)
-    # each bin is swept floor(R) or ceil(R) times in R revolutions: its average is F0 to 1/R
-    mean = rt.mean_force_by_angle_n()
-    F0 = np.broadcast_to(s.force_n[:, None], mean.shape)
-    assert np.all(np.abs(mean / F0 - 1) <= 1.0 / rt.revolutions[:, None] + 1e-9)
+    # every step lands in one bin; the mean over each bin's steps is F0
+    np.testing.assert_array_equal(rt.angle_bin_steps.sum(axis=1), rt.steps)
+    np.testing.assert_allclose(rt.mean_force_by_angle_n(), np.broadcast_to(s.force_n[:, None], (3, 16)), rtol=1e-9)
 
 
 def test_contact_feedback_scales_the_load(literal, taichi_engine):
@@ -273,6 +272,7 @@ def test_warm_start_two_windows_equal_one(calibrated, taichi_engine):
     for f in ("x_m", "v_m_s", "z_m", "force_n", "theta_rad"):
         assert _rel(getattr(two.state, f), getattr(one.state, f)) < 1e-12, f
     assert _rel(first.force_angle_sum_n + two.force_angle_sum_n, one.force_angle_sum_n) < 1e-12
+    np.testing.assert_array_equal(first.angle_bin_steps + two.angle_bin_steps, one.angle_bin_steps)
 
 
 _DETERMINISM_SCRIPT = """

@@ -13,7 +13,7 @@ from ..physics import stability
 from .bifurcation import sweep
 from .single import force_spectrum, simulate
 
-FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8ab", "fig9", "fig10a")
+FIGURES = ("fig4", "fig5", "fig6", "fig7", "fig8ab", "fig9", "fig10a", "fig10bi")
 
 
 def fig4(params, out: Path) -> dict:
@@ -99,3 +99,41 @@ def reproduce(params, out_dir, only=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     names = only or FIGURES
     return {name: globals()[name](params, out) for name in names}
+
+
+def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0):
+    """Circumferential wear shapes (Fig. 10b-i), Table 1 wheels and Fig. 8c, without contact
+    feedback: the dominant order (band 10-40) and its level after ``distance_km``.
+
+    Work in progress (issue 4): the result depends on the window length R for wheels whose
+    f1/f2 is not a whole number; see docs/wear.md.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..physics.polygon import order_level_db
+    from ..plots.polar import plot_polar_profile
+    from .polygon_growth import evolve
+    cases = [(27, 920), (36, 920), (198, 920), (234, 920), (252, 920), (270, 920), (288, 920),
+             (308, 920), (324, 920), (342, 920), (300, 915), (300, 875), (300, 830)]
+    speeds = np.array([c[0] for c in cases], dtype=float)
+    diam = np.array([c[1] for c in cases], dtype=float) / 1e3
+    hist = evolve(params, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km,
+                  revolutions=revolutions, contact_stiffness_n_per_m=0.0)
+    order, amp = hist.dominant((10, 40))
+    rows = []
+    fig, axes = plt.subplots(3, 5, figsize=(22, 14), subplot_kw={"projection": "polar"})
+    for i, ((v, d), ax) in enumerate(zip(cases, axes.flat)):
+        line = float(hist.frequency_hz[-1, i])
+        rows.append({"speed_kmh": v, "diameter_mm": d, "dominant_order": int(order[i]),
+                     "amplitude_um": float(amp[i] * 1e6), "level_db": float(order_level_db(amp[i])),
+                     "line_hz": line, "f1_over_f2": line / (v / 3.6 / (np.pi * d / 1e3))})
+        plot_polar_profile(ax, hist.profiles.radius_m[i], diameter_m=d / 1e3,
+                           title=f"{v:g} km/h, D = {d:g} mm: N = {order[i]}, "
+                                 f"{order_level_db(amp[i]):.1f} dB")
+    for ax in axes.flat[len(cases):]:
+        ax.set_visible(False)
+    fig.suptitle(f"Wear shapes after {distance_km:,.0f} km, no contact feedback, R = {revolutions:g}")
+    fig.savefig(out / "fig10bi_wear_shapes.png", dpi=70)
+    plt.close(fig)
+    return {"cases": rows, "png": str(out / "fig10bi_wear_shapes.png")}

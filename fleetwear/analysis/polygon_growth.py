@@ -59,63 +59,49 @@ def window_duration_s(batch: WheelBatch, revolutions, dt_s) -> float:
     return float(np.ceil(revolutions / f2.min() / dt_s) * dt_s)
 
 
-def angle_bin_visits(theta0_rad, angle_step_rad, n_steps, n_bins, chunk=128):
-    """Steps that fell in each wheel-angle bin during a window, (n, K).
-
-    The engines bin step j at its mid-angle ``θ0 + (j + ½) Ω dt`` (mod 2π). A bin spans a
-    non-integer number of steps, so its visit count varies by ±1 round the wheel; dividing the
-    binned force by it (:func:`bin_average_force`) removes that sampling noise, which would
-    otherwise print a spurious pattern of ~1 % of the mean wear into the profile.
-    """
-    th0 = np.atleast_1d(np.asarray(theta0_rad, dtype=float))
-    dth = np.broadcast_to(np.asarray(angle_step_rad, dtype=float), th0.shape)
-    scale = n_bins / (2.0 * np.pi)
-    out = np.zeros((th0.size, n_bins))
-    for lo in range(0, th0.size, chunk):
-        a = (th0[lo:lo + chunk] + 0.5 * dth[lo:lo + chunk]) * scale  # bin units at step 0
-        b = dth[lo:lo + chunk] * scale  # bins per step (< 1)
-        m0 = np.floor(a)
-        span = int(np.max(np.floor(a + (n_steps - 1) * b) - m0)) + 1
-        M = m0[:, None] + np.arange(span)[None, :]
-        first = np.clip(np.ceil((M - a[:, None]) / b[:, None]), 0, n_steps)
-        last = np.clip(np.ceil((M + 1 - a[:, None]) / b[:, None]), 0, n_steps)
-        k = np.mod(M, n_bins).astype(np.int64)
-        rows = np.broadcast_to(np.arange(k.shape[0])[:, None], k.shape)
-        np.add.at(out[lo:lo + chunk], (rows, k), last - first)
-    return out
-
-
-def bin_average_force(result, theta0_rad=0.0):
-    """Mean creep force over the visits of each wheel-angle bin [N], (n, K)."""
-    n_bins = result.angle_bins
-    dth = result.revolutions * 2.0 * np.pi / result.steps
-    visits = angle_bin_visits(np.broadcast_to(theta0_rad, dth.shape), dth, result.steps, n_bins)
-    weight = dth * n_bins / (2.0 * np.pi)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = result.force_angle_sum_n / (visits * weight[:, None])
-    # a bin that no step reached (cannot happen with >= 1 step per bin) takes the wheel mean
-    fallback = (result.force_angle_sum_n.sum(axis=1) / (visits * weight[:, None]).sum(axis=1))
-    return np.where(visits > 0, mean, fallback[:, None])
-
-
-def apply_window_wear(params, profiles: WheelProfiles, result, step_km, theta0_rad=0.0) -> np.ndarray:
+def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
+                      contact_stiffness_n_per_m=0.0, load_n=None) -> np.ndarray:
     """Remove the wear of ``step_km`` [km], scaled from the window ``result``; in place.
 
-    Returns the mean radial wear of the step per wheel [m]. Wear is never negative: the
+    Without feedback the per-revolution pattern ``W(θ)`` is removed ``n`` times (the step's
+    revolutions). With a contact stiffness k_c the pattern contains the quasi-static response
+    to the profile, ``w̄ k_c δr(θ)/P0`` (friction ∝ load on the sliding branch), which levels
+    the profile at the rate ``λ = w̄ k_c / P0`` per revolution; that part is integrated exactly
+    over the step and the rest ``D(θ)`` is held: ``δr ← δr e^(−λn) − D (1 − e^(−λn))/λ``.
+
+    The window's creep force is averaged over the steps that fell in each angle bin
+    (``WindowResult.mean_force_by_angle_n``): a bin spans a non-integer number of steps, and a
+    plain sum would print that ±1-step sampling pattern (~1 % of the mean wear) into the profile.
+
+    Returns the mean radial wear of the step per wheel [m]. Wear never adds material: the
     radius at every θ can only decrease (eq. 3).
     """
-    per_rev = wear.wear_depth_per_pass(bin_average_force(result, theta0_rad), params.wear_coefficient_kg_per_n_m,
-                                       params.wear_density_kg_per_m3, params.wear_band_width_m)
-    revs = step_km * wear.revolutions_per_km(profiles.diameter_m)
-    depth = np.maximum(per_rev, 0.0) * revs[:, None]
+    per_rev = np.maximum(wear.wear_depth_per_pass(
+        result.mean_force_by_angle_n(), params.wear_coefficient_kg_per_n_m,
+        params.wear_density_kg_per_m3, params.wear_band_width_m), 0.0)
     k = profiles.deviation_m.shape[1]
-    if depth.shape[1] != k:
-        raise ValueError(f"window has {depth.shape[1]} angle bins, profiles have {k}")
-    radius = wear.apply_wear(profiles.radius_m, depth)
+    if per_rev.shape[1] != k:
+        raise ValueError(f"window has {per_rev.shape[1]} angle bins, profiles have {k}")
+    revs = step_km * wear.revolutions_per_km(profiles.diameter_m)
+    mean_rev = per_rev.mean(axis=1)
+    old = profiles.radius_m
+    if contact_stiffness_n_per_m > 0:
+        p0 = np.asarray(load_n if load_n is not None else params.wheel_load_n_default, dtype=float)
+        lam = mean_rev * contact_stiffness_n_per_m / p0  # [1/rev]
+        dyn = per_rev - mean_rev[:, None] - lam[:, None] * profiles.deviation_m
+        decay = np.exp(-lam * revs)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            gain = np.where(lam * revs > 1e-12, (1.0 - decay) / lam, revs)
+        dev = profiles.deviation_m * decay[:, None] - dyn * gain[:, None]
+        radius = 0.5 * profiles.diameter_m[:, None] - (mean_rev * revs)[:, None] + dev
+    else:
+        radius = wear.apply_wear(old, per_rev * revs[:, None])
+    radius = np.minimum(radius, old)  # eq. 3: wear only removes material
     mean_r = radius.mean(axis=1)
+    removed = 0.5 * profiles.diameter_m - mean_r
     profiles.diameter_m[:] = 2.0 * mean_r
     profiles.deviation_m[:] = radius - mean_r[:, None]
-    return depth.mean(axis=1)
+    return removed
 
 
 @dataclass
@@ -187,7 +173,8 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=50_000.0, step_km=5_0
         if res is None or kc > 0:  # without feedback every window is the same: run it once
             res = wear_window(engine, params, batch, profiles, revolutions, kc)
             line = self_excited_line_hz(res, 0.5 * params.natural_frequency_hz)
-        hist["wear"].append(apply_window_wear(params, profiles, res, step_km))
+        hist["wear"].append(apply_window_wear(params, profiles, res, step_km,
+                                               contact_stiffness_n_per_m=kc, load_n=batch.load_n))
         hist["amp"].append(polygon.order_spectrum(profiles.deviation_m))
         hist["d"].append(profiles.diameter_m.copy())
         hist["ex"].append(res.self_excited())

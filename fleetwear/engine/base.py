@@ -96,6 +96,7 @@ class EngineBase:
         if angle_bins:
             res.angle_bins = angle_bins
             res.force_angle_sum_n = raw["bins"]
+            res.angle_bin_steps = raw["bin_steps"]
         return res
 
     def _advance(self, coeffs, state, n_steps, i_half, i_q3, record_every, n_rec, record,

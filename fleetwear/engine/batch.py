@@ -212,6 +212,7 @@ class WindowResult:
     angle_bins : number K of wheel-angle bins (0: off)
     force_angle_sum_n : (n, K) sum over steps of Fτ·(Ω dt)/(2π/K) in the bin of θ: every
         revolution adds the bin-average Fτ to each bin [N], or None
+    angle_bin_steps : (n, K) int, steps whose mid-step angle fell in each bin, or None
     revolutions : (n,) wheel revolutions in the window [-]
     engine : name of the backend that produced it
     """
@@ -230,6 +231,7 @@ class WindowResult:
     force_n: np.ndarray | None = None
     angle_bins: int = 0
     force_angle_sum_n: np.ndarray | None = None
+    angle_bin_steps: np.ndarray | None = None
     revolutions: np.ndarray | None = None
     engine: str = ""
     extra: dict = field(default_factory=dict)
@@ -268,7 +270,15 @@ class WindowResult:
         return dominant_frequency(hist[..., start:], fs, refine=refine)
 
     def mean_force_by_angle_n(self) -> np.ndarray:
-        """Bin-average creep force per revolution (force_angle_sum_n / revolutions) [N], (n, K)."""
+        """Mean creep force over the steps that fell in each angle bin [N], (n, K).
+
+        ``force_angle_sum_n / (angle_bin_steps · Ω dt K/2π)``: exact whatever the number of
+        revolutions (a bin swept ⌊R⌋ or ⌈R⌉ times in R revolutions counts each sweep once);
+        NaN for a bin no step fell in.
+        """
         if self.force_angle_sum_n is None:
             raise ValueError("no angle bins: run with angle_bins > 0")
-        return self.force_angle_sum_n / self.revolutions[:, None]
+        weight = self.revolutions * self.angle_bins / self.steps  # Ω dt K / 2π per wheel
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mean = self.force_angle_sum_n / (self.angle_bin_steps * weight[:, None])
+        return np.where(self.angle_bin_steps > 0, mean, np.nan)

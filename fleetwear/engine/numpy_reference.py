@@ -61,6 +61,7 @@ class NumpyEngine(EngineBase):
             kc_over_p0 = contact_stiffness / c.load_n
         if angle_bins:
             bins = np.zeros((n, angle_bins))
+            bin_steps = np.zeros((n, angle_bins), dtype=np.int64)
             bin_weight = dth * angle_bins / TWO_PI
         hist = {k: np.empty((n, n_rec)) for k in record}
         ext = np.empty((4, n))
@@ -149,6 +150,7 @@ class NumpyEngine(EngineBase):
                 th[th >= TWO_PI] -= TWO_PI
                 k = np.minimum((th * (angle_bins / TWO_PI)).astype(np.int64), angle_bins - 1)
                 bins[rows, k] += F * bin_weight
+                bin_steps[rows, k] += 1
             # 5. exact oscillator step under the constant force
             if track_slot >= 0:
                 xold[:] = x
@@ -206,4 +208,5 @@ class NumpyEngine(EngineBase):
         out = {"x": x, "v": v, "z": z, "force": F, "theta": theta, "extremes": ext, "history": hist}
         if angle_bins:
             out["bins"] = bins
+            out["bin_steps"] = bin_steps
         return out

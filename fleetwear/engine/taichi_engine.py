@@ -4,9 +4,10 @@ One kernel launch advances every wheel over a whole window. The wheel loop is th
 parallel loop; inside it a block of ``lanes`` wheels runs the time loop with its state in
 registers / the stack, and the step is written per lane in a loop over the block that LLVM
 vectorises (``interleave`` independent copies per iteration hide the latency of the long
-dependency chain of one step). The exp and log are inlined polynomials (Cody-Waite range
-reduction, minimax coefficients, Estrin evaluation, relative error ~1e-16) so that they
-vectorise too; libm calls would not. Results are written once, at the end of the window.
+dependency chain of one step). The exp and log are inlined polynomials (range reduction,
+minimax coefficients, Estrin evaluation; relative error ≤ 5e-15 for the arguments of the step,
+see ``tests/test_engine.py``) so that they vectorise too; libm calls would not. Results are
+written once, at the end of the window.
 
 Compile-time switches (``ti.template``) cost nothing when off: the dynamic load (kd ≠ 0), the
 radius-profile feedback into Fz, the creep force binned by wheel angle, and each recorded history.
@@ -45,7 +46,6 @@ _P_VB, _P_FS, _P_DF, _P_KD, _P_CR, _P_SR, _P_DTH, _P_KCP, _P_C0, _P_S0, _P_BW = 
 _N_P = 20
 # Rows of the state array.
 _S_X, _S_V, _S_Z, _S_F, _S_TH = range(5)
-_N_S = 5
 _REC_BITS = {"x": 1, "v": 2, "z": 4, "force": 8}
 
 
@@ -131,8 +131,9 @@ def _rhs_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), y: ti.types.ndarray(
 @ti.func
 def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.template(),
                TH: ti.template(), CP: ti.template(), SP: ti.template(), P: ti.template(),
-               LO: ti.template(), HI: ti.template(), AC: ti.template(), KC: ti.template(),
-               PK: ti.template(), PV: ti.template(), DR: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
+               LO: ti.template(), HI: ti.template(), AC: ti.template(), AN: ti.template(),
+               KC: ti.template(), PK: ti.template(), PV: ti.template(), PN: ti.template(),
+               DR: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
                bin_scale, nbins_m1,
                track: ti.template(), dyn: ti.template(), angle: ti.template(), use_prof: ti.template()):
     xx = X[l]
@@ -188,8 +189,10 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         kbin = ti.select(kbin > nbins_m1, nbins_m1, kbin)
         changed = kbin != KC[l]
         PK[l] = ti.select(changed, KC[l], PK[l])
-        PV[l] = ti.select(changed, AC[l], PV[l])
+        PV[l] = ti.select(changed, AC[l], PV[l])  # force sum of the visit
+        PN[l] = ti.select(changed, AN[l], PN[l])  # its number of steps
         AC[l] = ti.select(changed, 0.0, AC[l]) + f * P[_P_BW, l]
+        AN[l] = ti.select(changed, 0.0, AN[l]) + 1.0
         KC[l] = kbin
     if ti.static(angle or use_prof):
         th = TH[l] + P[_P_DTH, l]
@@ -208,8 +211,9 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
 @ti.func
 def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.template(),
                  TH: ti.template(), CP: ti.template(), SP: ti.template(), P: ti.template(),
-                 LO: ti.template(), HI: ti.template(), AC: ti.template(), KC: ti.template(),
-                 PK: ti.template(), PV: ti.template(), DR: ti.template(),
+                 LO: ti.template(), HI: ti.template(), AC: ti.template(), AN: ti.template(),
+                 KC: ti.template(), PK: ti.template(), PV: ti.template(), PN: ti.template(),
+                 DR: ti.template(),
                  hist: ti.template(), bins: ti.template(), prof: ti.template(), base,
                  rc, ri, fc, record_every, n_rec, flush_every,
                  inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, prof_scale, kp,
@@ -241,7 +245,7 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
             for l0 in range(lanes // group):
                 for gg in ti.static(range(group)):
                     l = l0 + gg * (lanes // group)
-                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, KC, PK, PV, DR,
+                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
                                inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
                                track, dyn, angle, use_prof)
         it += run
@@ -252,7 +256,9 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
                 for l in range(lanes):
                     if PK[l] >= 0.0:
                         k = ti.cast(PK[l], ti.i32)
+                        kn = k + bins.shape[0] // 2
                         bins[k, base + l] = bins[k, base + l] + PV[l]
+                        bins[kn, base + l] = bins[kn, base + l] + PN[l]
                         PK[l] = -1.0
         if ti.static(rec != 0):
             rc += run
@@ -284,7 +290,7 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
                     lanes: ti.template(), group: ti.template()):
     n_blocks = st.shape[1] // lanes
     inv_szdt = 1.0 / szdt
-    nbins = bins.shape[0]
+    nbins = bins.shape[0] // 2  # rows: force sums, then step counts
     kp = prof.shape[0]
     bin_scale = nbins / TWO_PI
     nbins_m1 = ti.cast(nbins - 1, ti.f64)
@@ -305,9 +311,11 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             HI = ti.Vector.zero(ti.f64, lanes)
             P = ti.Matrix.zero(ti.f64, _N_P, lanes)
             AC = ti.Vector.zero(ti.f64, lanes)
+            AN = ti.Vector.zero(ti.f64, lanes)
             KC = ti.Vector.zero(ti.f64, lanes)
             PK = ti.Vector.zero(ti.f64, lanes)
             PV = ti.Vector.zero(ti.f64, lanes)
+            PN = ti.Vector.zero(ti.f64, lanes)
             DR = ti.Vector.zero(ti.f64, lanes)
             for l in range(lanes):
                 X[l] = st[_S_X, base + l]
@@ -324,34 +332,40 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             rc = 0
             ri = 0
             fc = 0
-            rc, ri, fc = _block_steps(0, i_half, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, KC, PK, PV, DR, hist, bins, prof,
-                              base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi, szdt, inv_szdt,
-                              inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, prof_scale, kp,
-                                        False, dyn, angle, use_prof, rec, lanes, group)
+            # three runs: no tracking, then min/max of x over the third and the last quarter
+            rc, ri, fc = _block_steps(0, i_half, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+                                          hist, bins, prof,
+                                          base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          prof_scale, kp, False, dyn, angle, use_prof, rec, lanes, group)
             for l in range(lanes):
                 LO[l] = X[l]
                 HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_half, i_q3, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, KC, PK, PV, DR, hist, bins, prof,
-                              base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi, szdt, inv_szdt,
-                              inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, prof_scale, kp,
-                                        True, dyn, angle, use_prof, rec, lanes, group)
+            rc, ri, fc = _block_steps(i_half, i_q3, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+                                          hist, bins, prof,
+                                          base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          prof_scale, kp, True, dyn, angle, use_prof, rec, lanes, group)
             for l in range(lanes):
                 ext[0, base + l] = LO[l]
                 ext[1, base + l] = HI[l]
                 LO[l] = X[l]
                 HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_q3, n_steps, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, KC, PK, PV, DR, hist, bins, prof,
-                              base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi, szdt, inv_szdt,
-                              inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, prof_scale, kp,
-                                        True, dyn, angle, use_prof, rec, lanes, group)
+            rc, ri, fc = _block_steps(i_q3, n_steps, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+                                          hist, bins, prof,
+                                          base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          prof_scale, kp, True, dyn, angle, use_prof, rec, lanes, group)
             if ti.static(angle):
                 for l in range(lanes):
                     if PK[l] >= 0.0:
                         k = ti.cast(PK[l], ti.i32)
                         bins[k, base + l] = bins[k, base + l] + PV[l]
+                        bins[nbins + k, base + l] = bins[nbins + k, base + l] + PN[l]
                     if KC[l] >= 0.0:
                         k = ti.cast(KC[l], ti.i32)
                         bins[k, base + l] = bins[k, base + l] + AC[l]
+                        bins[nbins + k, base + l] = bins[nbins + k, base + l] + AN[l]
             for l in range(lanes):
                 ext[2, base + l] = LO[l]
                 ext[3, base + l] = HI[l]
@@ -388,7 +402,9 @@ class TaichiEngine(EngineBase):
         self.interleave = int(interleave)
 
     # -- helpers ------------------------------------------------------------------------
-    def _pad(self, a, n_pad, fill_from=0):
+    @staticmethod
+    def _pad(a, n_pad):
+        """Pad the last axis to n_pad by repeating the last wheel (padding lanes are discarded)."""
         a = np.asarray(a, dtype=np.float64)
         if a.shape[-1] == n_pad:
             return np.ascontiguousarray(a)
@@ -420,7 +436,7 @@ class TaichiEngine(EngineBase):
         rec_bits = sum(_REC_BITS[k] for k in record)
         n_vars = bin(rec_bits).count("1")
         hist = np.empty((n_vars, n_pad, n_rec)) if rec_bits else np.zeros((1, 1, 1))
-        bins = np.zeros((angle_bins, n_pad)) if angle_bins else np.zeros((1, 1))
+        bins = np.zeros((2 * angle_bins, n_pad)) if angle_bins else np.zeros((2, 1))
         use_prof = profile is not None
         prof = self._pad(np.ascontiguousarray(profile.T), n_pad) if use_prof else np.zeros((1, 1))
         n_blocks = n_pad // L
@@ -444,7 +460,8 @@ class TaichiEngine(EngineBase):
                "force": st[_S_F, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
                "history": {k: hist[_slot(rec_bits, _REC_BITS[k]), :n] for k in record}}
         if angle_bins:
-            out["bins"] = np.ascontiguousarray(bins[:, :n].T)
+            out["bins"] = np.ascontiguousarray(bins[:angle_bins, :n].T)
+            out["bin_steps"] = np.rint(bins[angle_bins:, :n].T).astype(np.int64)
         return out
 
     # -- checks -------------------------------------------------------------------------
