@@ -6,14 +6,15 @@ STAMP := $(VENV)/.installed
 .PHONY: install test test-slow demo bench clean
 
 $(BIN)/python:
-	@command -v $(PY) >/dev/null 2>&1 || { echo "error: $(PY) not found (set PY=...)"; exit 2; }
-	$(PY) -m venv $(VENV)
+	@command -v $(PY) >/dev/null 2>&1 || { echo "error: $(PY) not found (set PY=...)" >&2; exit 2; }
+	@$(PY) -m venv $(VENV) >&2
 
 # Re-install only when the project metadata changes: `make install` is idempotent.
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
-	touch $(STAMP)
+	@echo "installing fleetwear into $(VENV)" >&2
+	@$(BIN)/python -m pip install -q --upgrade pip >&2
+	@$(BIN)/python -m pip install -q -e '.[test]' >&2
+	@touch $(STAMP)
 
 install: $(STAMP)
 

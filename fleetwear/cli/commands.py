@@ -140,7 +140,7 @@ def cmd_demo(args):
 
 def cmd_bench(args):
     from .. import bench
-    return bench.main(quick=args.quick)
+    return bench.main(["--quick"] if args.quick else [])
 
 
 def _check_out(path_str, option, suffix):
