@@ -159,7 +159,7 @@ QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, ra
              accuracy_duration_s=0.02)
 
 
-def main(argv=None, quick=False) -> int:
+def main(argv=None, quick=False, stdout=None) -> int:
     """Command line: print the JSON object of :func:`run_benchmark` on stdout (progress on stderr)."""
     ap = argparse.ArgumentParser(prog="python -m fleetwear.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 4096, 16384], help="fleet sizes [wheels]")
@@ -178,7 +178,7 @@ def main(argv=None, quick=False) -> int:
     # Taichi prints banners on stdout: keep stdout for the one JSON object
     with contextlib.redirect_stdout(sys.stderr):
         result = run_benchmark(preset=args.preset, threads=args.threads, log=log, **kwargs)
-    print(json.dumps(result))
+    print(json.dumps(result), file=stdout or sys.stdout, flush=True)
     return 0
 
 

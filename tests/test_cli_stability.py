@@ -84,3 +84,11 @@ def test_entry_point_no_traceback():
     r = subprocess.run([sys.executable, "-m", "fleetwear.cli.main", "stability", "--speed-kmh", "-1"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "--speed-kmh" in r.stderr
+
+
+def test_json_stdout_is_one_object_even_with_taichi():
+    # Taichi prints a banner on stdout at start-up; --json must still give one JSON object
+    r = subprocess.run([sys.executable, "-m", "fleetwear.cli.main", "simulate", "--speed-kmh", "288",
+                        "--revolutions", "6", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0
+    assert json.loads(r.stdout)["self_excited"] is True

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -140,7 +141,8 @@ def cmd_demo(args):
 
 def cmd_bench(args):
     from .. import bench
-    return bench.main(["--quick"] if args.quick else [])
+    from . import main
+    return bench.main(["--quick"] if args.quick else [], stdout=main._STDOUT or sys.stdout)
 
 
 def _check_out(path_str, option, suffix):

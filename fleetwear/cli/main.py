@@ -3,6 +3,7 @@ JSON object to stdout. A user's mistake gives one line on stderr and exit code 2
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -28,12 +29,16 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
+#: the real stdout: while a command runs, sys.stdout points at stderr, so that library chatter
+#: (Taichi's start-up banner) cannot corrupt the one JSON object of ``--json``
+_STDOUT = None
+
+
 def emit(obj: dict, as_json: bool, text: str | None = None) -> None:
-    """Print ``obj`` as one JSON line, or ``text`` for people."""
-    if as_json:
-        print(json.dumps(obj, default=_json_default, allow_nan=True))
-    else:
-        print(text if text is not None else json.dumps(obj, indent=2, default=_json_default))
+    """Print ``obj`` as one JSON line, or ``text`` for people, on the real stdout."""
+    out = json.dumps(obj, default=_json_default, allow_nan=True) if as_json else (
+        text if text is not None else json.dumps(obj, indent=2, default=_json_default))
+    print(out, file=_STDOUT or sys.stdout, flush=True)
 
 
 def _add_operating(p, speed=True):
@@ -116,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = cmd("bench", "benchmark the engines (prints JSON)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+
+    from .fleet_commands import add_fleet_parsers
+    add_fleet_parsers(sub, cmd)
     return parser
 
 
@@ -123,14 +131,19 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from . import commands
+    global _STDOUT
+    _STDOUT = sys.stdout
     try:
-        return int(getattr(commands, "cmd_" + args.command.replace("-", "_"))(args) or 0)
+        with contextlib.redirect_stdout(sys.stderr):
+            return int(getattr(commands, "cmd_" + args.command.replace("-", "_"))(args) or 0)
     except UserInputError as exc:
         sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("fleetwear: interrupted\n")
         return 130
+    finally:
+        _STDOUT = None
 
 
 if __name__ == "__main__":

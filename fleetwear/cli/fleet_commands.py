@@ -1,0 +1,196 @@
+"""The fleet subcommands: ``run``, ``report`` and ``compare``.
+
+Wired into :func:`fleetwear.cli.main.build_parser` by :func:`add_fleet_parsers`, which adds
+the subparsers and registers :func:`cmd_run`, :func:`cmd_report` and :func:`cmd_compare` in
+:mod:`fleetwear.cli.commands`, where :func:`fleetwear.cli.main.main` looks handlers up
+(``cmd_<name>``).
+
+Every user mistake (missing or bad config, an existing ``--out`` without ``--force``, a
+directory that is not a run directory) raises :class:`~fleetwear.errors.UserInputError`
+before anything is written.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import UserInputError
+
+DEFAULT_REPORTS_DIR = Path("reports")
+"""``run`` writes into ``reports/<config name>/`` unless ``--out`` is given."""
+
+DEFAULT_COMPARE_FILE = DEFAULT_REPORTS_DIR / "compare.html"
+"""``compare`` writes its page here unless ``--out`` is given."""
+
+
+def add_fleet_parsers(sub, cmd) -> None:
+    """Add the ``run``, ``report`` and ``compare`` subparsers.
+
+    ``cmd(name, help)`` is :func:`fleetwear.cli.main.build_parser`'s helper that creates a
+    subparser with ``--json``; ``sub`` is its subparsers action (unused, kept for
+    extensions). Also registers the handlers in :mod:`fleetwear.cli.commands`.
+    """
+    p = cmd("run", "simulate a fleet's wheel lifecycle: Parquet tables, summary.json, report.html")
+    p.add_argument("config", help="fleet config TOML file (docs/config.md)")
+    p.add_argument("--out", help="run directory to create (default reports/<config name>/)")
+    p.add_argument("--force", action="store_true", help="replace an earlier run directory at --out")
+    p.add_argument("--wheels", type=int, help="number of wheels (overrides fleet.wheels)")
+    p.add_argument("--horizon-km", type=float, help="simulated mileage [km] (overrides run.horizon_km)")
+    p.add_argument("--seed", type=int, help="random seed (overrides run.seed)")
+    p.add_argument("--threads", type=int, help="CPU threads of the engine (overrides run.threads)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = cmd("report", "rebuild report.html of a run directory from its data")
+    p.add_argument("dir", help="run directory (written by `fleetwear run`)")
+
+    p = cmd("compare", "compare run directories: a table and an HTML page of bar charts")
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="two or more run directories")
+    p.add_argument("--out", help=f"HTML file to write (default {DEFAULT_COMPARE_FILE})")
+
+    from . import commands
+    for f in (cmd_run, cmd_report, cmd_compare):
+        setattr(commands, f.__name__, f)
+
+
+def _emit(obj, as_json, text):
+    from .main import emit
+    emit(obj, as_json, text)
+
+
+def _run_dir(path, where: str) -> Path:
+    d = Path(path)
+    if not (d / "lifecycle.parquet").is_file():
+        raise UserInputError(where, str(d), "a run directory written by `fleetwear run` "
+                                            "(a directory with lifecycle.parquet)")
+    return d
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _field_lines(fc: dict) -> list[str]:
+    lines = []
+    for c in fc.get("cases", []):
+        exp = c["expected_order"]
+        exp = f"{exp[0]}-{exp[1]}" if isinstance(exp, list) else str(exp)
+        got = "none" if c["modal_order"] is None else str(c["modal_order"])
+        lines.append(f"field check {c['case']}: D = {c['diameter_mm']:g} mm, V = {c['speed_kmh']:g} km/h, "
+                     f"observed order {exp}, modal order {got} over {c['rows']} self-excited "
+                     f"wheel-steps: {'ok' if c['ok'] else 'FAIL'}")
+    if not lines:
+        lines.append("field check: no field cases")
+    return lines
+
+
+def cmd_run(args):
+    from ..fleet.config import load_config
+    from ..fleet.simulate import check_out_dir, run_fleet
+    cfg = load_config(args.config)
+    cfg = cfg.with_overrides(wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
+                             threads=args.threads)
+    out = Path(args.out) if args.out else DEFAULT_REPORTS_DIR / cfg.name
+    check_out_dir(out, args.force)            # before any work (run_fleet checks again)
+    # run_fleet initialises Taichi with cfg.run.threads (= --threads when given). Taichi
+    # prints its banner to stdout (on import and on ti.init): keep stdout for the result.
+    with contextlib.redirect_stdout(sys.stderr):
+        summary = run_fleet(cfg, out, progress=not args.no_progress, force=args.force)
+    if args.json:
+        _emit(summary, True, None)
+        return 0
+    fc = summary.get("field_check") or {}
+    n_ev = summary.get("events") or {}
+    head = (f"wrote {out}/: {summary['wheels']} wheels x {summary['steps']} steps "
+            f"({summary['horizon_km']:g} km), {n_ev.get('reprofile', 0)} reprofilings, "
+            f"{n_ev.get('replace', 0)} replacements, {summary['wall_time_s']:.1f} s "
+            f"on {summary['threads']} thread(s)")
+    tail = f"field check: {'all ok' if fc.get('all_ok') else 'NOT all ok'}"
+    _emit(summary, False, "\n".join([head, *_field_lines(fc), tail]))
+    return 0
+
+
+def cmd_report(args):
+    import warnings
+
+    from ..report.html import build_report
+    run_dir = _run_dir(args.dir, "DIR")
+    out = run_dir / "report.html"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        fd, tmp = tempfile.mkstemp(prefix=".report.html.", suffix=".tmp", dir=run_dir)
+        os.close(fd)
+        try:
+            build_report(run_dir, out_path=tmp)
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(tmp, 0o666 & ~mask)
+            os.replace(tmp, out)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    _emit({"report": str(out)}, args.json, f"wrote {out}")
+    return 0
+
+
+def _compare_out(path) -> Path:
+    out = Path(path) if path else DEFAULT_COMPARE_FILE
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise UserInputError("--out", str(out), "an .html file")
+    if out.is_dir():
+        raise UserInputError("--out", str(out), "a file, not a directory")
+    return out
+
+
+def _nan_to_none(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if hasattr(v, "item"):
+        return _nan_to_none(v.item())
+    return v
+
+
+def cmd_compare(args):
+    import warnings
+
+    import pandas as pd
+
+    from ..report.compare import METRICS, compare_runs
+    if len(args.dirs) < 2:
+        raise UserInputError("DIR", args.dirs, "at least two run directories to compare")
+    dirs = [_run_dir(d, f"DIR {i + 1}") for i, d in enumerate(args.dirs)]
+    out = _compare_out(args.out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        table, html = compare_runs(dirs)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write_text(out, html)
+    rows = [{k: _nan_to_none(v) for k, v in r.items()} for r in table.to_dict(orient="records")]
+    if args.json:
+        _emit({"runs": rows, "html": str(out)}, True, None)
+        return 0
+    units = {m[0]: m[2] for m in METRICS}
+    shown = table.copy()
+    shown.columns = [f"{c} [{units[c]}]" if c in units else c for c in shown.columns]
+    with pd.option_context("display.width", 200, "display.max_columns", None,
+                           "display.float_format", "{:.4g}".format):
+        text = shown.to_string(index=False)
+    _emit({"runs": rows, "html": str(out)}, False, f"{text}\nwrote {out}")
+    return 0
+
+
+__all__ = ["add_fleet_parsers", "cmd_run", "cmd_report", "cmd_compare", "DEFAULT_REPORTS_DIR",
+           "DEFAULT_COMPARE_FILE"]

@@ -1,0 +1,350 @@
+"""The fleet lifecycle simulation (fleetwear.fleet.simulate) and the run / report / compare
+commands, on a tiny fleet: 24 wheels, 4 steps of 10,000 km, 5 revolutions per window."""
+import argparse
+import contextlib
+import inspect
+import io
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from fleetwear.analysis.polygon_growth import apply_window_wear
+from fleetwear.cli.fleet_commands import add_fleet_parsers
+from fleetwear.errors import UserInputError
+from fleetwear.fleet import load_config, parse_config
+from fleetwear.fleet import simulate as sim
+from fleetwear.fleet.summary import SUMMARY_KEYS
+from fleetwear.io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, read_metadata
+from fleetwear.io.profiles import profiles_schema
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY_TOML = textwrap.dedent("""\
+    name = "tiny"
+    description = "test fleet"
+
+    [fleet]
+    wheels = 24
+    cars_per_trainset = 3
+    wheels_per_car = 4
+    scrap_diameter_mm = 830.0
+    initial_diameter_mm = {dist = "choice", values = [834.0, 875.0, 915.0], shares = [0.25, 0.5, 0.25]}
+
+    [operation.routes.main]
+    speeds_kmh = [300.0]
+
+    [maintenance]
+    interval_km = 20000.0
+    cut_margin_mm = 2.5
+
+    [run]
+    horizon_km = 40000.0
+    step_km = 10000.0
+    window_revolutions = 5
+    seed = 7
+    threads = 1
+
+    [assumptions]
+    "maintenance.interval_km" = "test value"
+    """)
+N_WHEELS, N_STEPS = 24, 4
+
+
+def parser():
+    """A stand-in for fleetwear.cli.main.build_parser with only the fleet commands."""
+    p = argparse.ArgumentParser(prog="fleetwear")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def cmd(name, help_):
+        q = sub.add_parser(name, help=help_)
+        q.add_argument("--json", action="store_true")
+        return q
+
+    add_fleet_parsers(sub, cmd)
+    return p
+
+
+def call(argv):
+    """Run a fleet command; returns (rc, stdout)."""
+    from fleetwear.cli import fleet_commands
+    args = parser().parse_args(argv)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Taichi already runs")
+        rc = getattr(fleet_commands, "cmd_" + args.command)(args)
+    return rc, buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fleet")
+    (d / "tiny.toml").write_text(TINY_TOML, encoding="utf-8")
+    return d
+
+
+@pytest.fixture(scope="module")
+def run_a(base):
+    """One run through the CLI function (with the invariant checks of the loop on)."""
+    out = base / "runs" / "a"
+    orig = sim.run_fleet
+
+    def checked(*a, **k):
+        return orig(*a, check_invariants=True, **k)
+    sim.run_fleet = checked
+    try:
+        rc, stdout = call(["run", str(base / "tiny.toml"), "--out", str(out), "--json", "--no-progress"])
+    finally:
+        sim.run_fleet = orig
+    assert rc == 0
+    return out, json.loads(stdout)
+
+
+@pytest.fixture(scope="module")
+def run_b(base, run_a):
+    """The same config in a fresh process with a different thread count, replacing
+    (--force) an earlier run directory."""
+    out = base / "runs" / "b"
+    out.mkdir(parents=True)
+    (out / "lifecycle.parquet").write_text("an earlier run")
+    threads = 2 if run_a[1]["threads"] == 1 else 1
+    code = textwrap.dedent(f"""
+        from fleetwear.fleet import load_config, parse_config
+        from fleetwear.fleet.simulate import run_fleet
+        cfg = load_config({str(base / 'tiny.toml')!r}).with_overrides(threads={threads})
+        s = run_fleet(cfg, {str(out)!r}, progress=False, force=True)
+        assert s["threads"] == {threads}, s["threads"]
+        """)
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=300,
+                   env={**os.environ, "FLEETWEAR_THREADS": ""})
+    return out
+
+
+def assert_identical(ta, tb, name):
+    """Tables equal value for value (NaN equal to NaN, unlike ``Table.equals``)."""
+    assert ta.schema.equals(tb.schema, check_metadata=False), name
+    assert ta.num_rows == tb.num_rows, name
+    for col in ta.column_names:
+        x, y = ta[col].combine_chunks(), tb[col].combine_chunks()
+        if hasattr(x, "indices"):                               # dictionary
+            x, y = x.dictionary.take(x.indices), y.dictionary.take(y.indices)
+        if hasattr(x, "flatten"):                               # fixed-size list
+            x, y = x.flatten(), y.flatten()
+        x, y = x.to_numpy(zero_copy_only=False), y.to_numpy(zero_copy_only=False)
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), f"{name}.{col}"
+
+
+def lifecycle(run_dir):
+    return pq.read_table(run_dir / "lifecycle.parquet").to_pandas()
+
+
+def test_outputs_schemas_and_metadata(base, run_a):
+    out, summary = run_a
+    assert sorted(p.name for p in out.iterdir()) == sorted(sim.RUN_FILES)
+    assert sorted(p.name for p in out.parent.iterdir()) == ["a"]          # no temporary left
+    cfg = load_config(base / "tiny.toml")
+    lc = pq.read_table(out / "lifecycle.parquet")
+    assert lc.schema.equals(LIFECYCLE_SCHEMA, check_metadata=False)
+    assert lc.num_rows == N_WHEELS * N_STEPS
+    assert pq.ParquetFile(out / "lifecycle.parquet").num_row_groups == N_STEPS
+    assert pq.read_table(out / "events.parquet").schema.equals(EVENTS_SCHEMA, check_metadata=False)
+    pr = pq.read_table(out / "profiles.parquet")
+    assert pr.schema.equals(profiles_schema(512), check_metadata=False)
+    assert pr.num_rows == 16 * N_STEPS
+    for name in ("lifecycle", "events", "profiles"):
+        meta = read_metadata(out / f"{name}.parquet")
+        assert meta["fleetwear.config"] == cfg.toml_text
+        assert meta["fleetwear.seed"] == 7
+        assert meta["fleetwear.config_name"] == "tiny"
+        assert "fleetwear.version" in meta
+    df = lc.to_pandas()
+    assert set(df["step"]) == set(range(N_STEPS))
+    assert np.all(np.isnan(df.loc[~df["self_excited"], "frequency_hz"]))
+    assert df["dominant_order"].between(10, 40).all()
+    assert (df["mean_wear_mm"] > 0).all()
+    assert len(df["order_levels_db"].iloc[0]) == 40
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert set(SUMMARY_KEYS) <= set(on_disk)
+    assert on_disk["wheels"] == N_WHEELS and on_disk["horizon_km"] == 40000.0
+    assert {k: v for k, v in summary.items() if k != "run_dir"} == on_disk
+    assert [c["case"] for c in summary["field_check"]["cases"]] == ["crh3-915", "crh3-875", "crh3-830"]
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "Run report: tiny" in html and ".tmp" not in html
+
+
+def test_same_config_and_seed_give_identical_tables(run_a, run_b):
+    a, b = run_a[0], run_b
+    assert sorted(p.name for p in b.iterdir()) == sorted(sim.RUN_FILES)    # old run replaced
+    for name in ("lifecycle", "events", "profiles"):
+        ta, tb = pq.read_table(a / f"{name}.parquet"), pq.read_table(b / f"{name}.parquet")
+        assert ta.num_rows > 0
+        assert_identical(ta, tb, name)
+
+
+def test_diameter_only_shrinks_between_events_and_maintenance_happens(run_a):
+    out, summary = run_a
+    df = lifecycle(out).sort_values(["wheel_id", "step"])
+    ev = pq.read_table(out / "events.parquet").to_pandas()
+    initial = load_config(out.parent.parent / "tiny.toml")
+    for _, w in df.groupby("wheel_id"):
+        d = w["diameter_mm"].to_numpy()
+        replaced = (w["event"].astype(str) == "replace").to_numpy()
+        assert np.all(np.diff(d)[~replaced[1:]] < 0)                       # wear and cuts only
+    # the interval (20,000 km = 2 steps) is reached at steps 1 and 3 by every wheel
+    for step in (1, 3):
+        rows = df[df["step"] == step]
+        assert (rows["event"].astype(str) != "none").all()
+        assert (rows["distance_since_reprofile_km"] == 0.0).all()
+        assert len(ev[ev["step"] == step]) == N_WHEELS
+    assert (df[df["step"].isin([0, 2])]["event"].astype(str) == "none").all()
+    assert len(ev) == int((df["event"].astype(str) != "none").sum())
+    rep = ev[ev["event"].astype(str) == "reprofile"]
+    assert (rep["reason"].astype(str) == "interval").all()
+    cut = rep["diameter_before_mm"] - rep["diameter_after_mm"]
+    assert (cut > 2 * initial.maintenance.cut_margin_mm).all() and (cut < 2 * (2.5 + 0.2)).all()  # depth: µm
+    # the 834 mm wheels go below 830 mm at the first cut and are replaced by new wheels
+    repl = ev[ev["event"].astype(str) == "replace"]
+    assert len(repl) > 0 and (repl["reason"].astype(str) == "scrap").all()
+    assert (repl["diameter_before_mm"] < 834.0).all() and (repl["diameter_after_mm"] == 920.0).all()
+    first = df[df["step"] == 0].set_index("wheel_id")["diameter_mm"]
+    assert (first[repl["wheel_id"]] < 835.0).all()
+    new = df.merge(repl[["wheel_id", "step"]], on=["wheel_id", "step"])
+    assert (new["diameter_mm"] == 920.0).all() and (new["distance_km"] == 0.0).all()
+    assert summary["events"] == {"reprofile": len(rep), "replace": len(repl)}
+
+
+def test_plan_maintenance_rules():
+    cfg = load_config(ROOT / "configs" / "crh3-threshold-policy.toml")       # threshold 22 dB, orders 10-30
+    assert cfg.maintenance.interval_km is None and cfg.maintenance.threshold_db == 22.0
+    n, k = 4, 512
+    dev = np.zeros((n, k))
+    dev[:, 0], dev[:, 1] = 10e-6, -10e-6                                  # depth 20 µm
+    levels = np.full((n, 40), 0.0)
+    levels[1, 14] = 22.0                                                  # order 15 at the limit
+    levels[2, 29] = 22.5                                                  # order 30 above it
+    levels[3, 30] = 40.0                                                  # order 31: not watched
+    d = np.full(n, 0.900)
+    plan = sim.plan_maintenance(cfg, d, dev, levels, np.full(n, 1e6))
+    assert plan.event.tolist() == [0, 0, 1, 0]                            # "exceeds": strictly
+    assert plan.reason[2] == 1                                            # threshold
+    assert plan.diameter_after_m[2] == pytest.approx(0.900 - 2 * (20e-6 + 0.5e-3))
+    assert plan.diameter_after_m[[0, 1, 3]].tolist() == [0.9, 0.9, 0.9]
+    # interval: reached (>=), wins the reason when both are due; scrap when at or below
+    iv = load_config(ROOT / "configs" / "crh3-fleet.toml")                 # 250,000 km
+    plan = sim.plan_maintenance(iv, np.array([0.9, 0.9, 0.9, 0.8310]), dev, levels,
+                                np.array([249_999.0, 250_000.0, 10.0, 250_000.0]))
+    assert plan.event.tolist() == [0, 1, 0, 2] and plan.reason.tolist() == [0, 0, 0, 2]
+    assert plan.diameter_after_m[3] == pytest.approx(0.920)
+    # a wheel worn to the scrap diameter is replaced without a reprofile being due
+    plan = sim.plan_maintenance(iv, np.array([0.830, 0.8301]), dev[:2], levels[:2], np.zeros(2))
+    assert plan.event.tolist() == [2, 0]
+
+
+def test_profile_sample_ids():
+    assert sim.profile_sample_ids(5).tolist() == [0, 1, 2, 3, 4]
+    ids = sim.profile_sample_ids(1000)
+    assert ids.size == 16 and ids[0] == 0 and ids[-1] == 999
+
+
+def test_bad_config_or_existing_out_write_nothing(base, run_a, tmp_path):
+    out = tmp_path / "x" / "run"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY_TOML.replace("wheels_per_car = 4", "wheels_per_carr = 4"))
+    with pytest.raises(UserInputError, match="fleet.wheels_per_carr"):
+        call(["run", str(bad), "--out", str(out)])
+    with pytest.raises(UserInputError, match="config file"):
+        call(["run", str(tmp_path / "missing.toml"), "--out", str(out)])
+    with pytest.raises(UserInputError, match="--wheels"):
+        call(["run", str(base / "tiny.toml"), "--out", str(out), "--wheels", "0"])
+    assert not (tmp_path / "x").exists()
+    # an existing run directory without --force; something else even with --force
+    before = {p.name: p.stat().st_mtime_ns for p in run_a[0].iterdir()}
+    with pytest.raises(UserInputError, match="--force"):
+        call(["run", str(base / "tiny.toml"), "--out", str(run_a[0])])
+    assert {p.name: p.stat().st_mtime_ns for p in run_a[0].iterdir()} == before
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    with pytest.raises(UserInputError, match="refusing"):
+        call(["run", str(base / "tiny.toml"), "--out", str(other), "--force"])
+    assert [p.name for p in other.iterdir()] == ["notes.txt"]
+
+
+def test_failed_run_leaves_nothing(base, tmp_path, monkeypatch):
+    def boom(config, run_dir, **kw):
+        (Path(run_dir) / "lifecycle.parquet").write_text("half")
+        raise RuntimeError("engine failed")
+    monkeypatch.setattr(sim, "simulate_into", boom)
+    out = tmp_path / "new" / "deeper" / "run"
+    with pytest.raises(RuntimeError, match="engine failed"):
+        sim.run_fleet(load_config(base / "tiny.toml"), out, progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_report_rebuild(run_a, tmp_path):
+    out = run_a[0]
+    (out / "report.html").unlink()
+    rc, stdout = call(["report", str(out), "--json"])
+    assert rc == 0 and json.loads(stdout) == {"report": str(out / "report.html")}
+    assert "Run report: tiny" in (out / "report.html").read_text(encoding="utf-8")
+    assert sorted(p.name for p in out.iterdir()) == sorted(sim.RUN_FILES)
+    with pytest.raises(UserInputError, match="run directory"):
+        call(["report", str(tmp_path / "nope")])
+
+
+def test_compare_two_runs(run_a, run_b, tmp_path):
+    html = tmp_path / "cmp" / "what-if.html"
+    rc, stdout = call(["compare", str(run_a[0]), str(run_b), "--out", str(html), "--json"])
+    got = json.loads(stdout)
+    assert rc == 0 and got["html"] == str(html) and html.is_file()
+    assert [r["run"] for r in got["runs"]] == ["a", "b"]
+    assert got["runs"][0]["reprofilings_per_million_km"] == got["runs"][1]["reprofilings_per_million_km"]
+    assert "<h1>What-if comparison of 2 runs</h1>" in html.read_text(encoding="utf-8")
+    rc, text = call(["compare", str(run_a[0]), str(run_b), "--out", str(html)])
+    assert "reprofilings_per_million_km" in text and text.strip().endswith(f"wrote {html}")
+    bad = tmp_path / "bad.html"
+    with pytest.raises(UserInputError, match="DIR 2"):
+        call(["compare", str(run_a[0]), str(tmp_path / "missing"), "--out", str(bad)])
+    with pytest.raises(UserInputError, match="at least two"):
+        call(["compare", str(run_a[0]), "--out", str(bad)])
+    with pytest.raises(UserInputError, match="html"):
+        call(["compare", str(run_a[0]), str(run_b), "--out", str(tmp_path / "t.parquet")])
+    assert not bad.exists()
+
+
+def test_text_output_lists_the_field_cases(run_a):
+    from fleetwear.cli.fleet_commands import _field_lines
+    lines = _field_lines(run_a[1]["field_check"])
+    assert len(lines) == 3 and lines[0].startswith("field check crh3-915: D = 915 mm, V = 300 km/h")
+
+
+def test_summary_matches_recomputation(run_a):
+    """summary.json agrees with what a report recomputes from the Parquet files alone."""
+    out, summary = run_a
+    cfg = load_config(out.parent.parent / "tiny.toml")
+    again = sim.summarise_run(cfg, out)
+    for k in ("reprofilings_per_wheel_per_million_km", "replacements_per_wheel_per_million_km",
+              "mean_wheel_life_km", "share_self_excited", "field_check", "polygon_level_db"):
+        assert again[k] == summary[k], k
+    assert isinstance(pd.read_parquet(out / "events.parquet"), pd.DataFrame)
+
+
+@pytest.mark.skipif("contact_stiffness_n_per_m" not in inspect.signature(apply_window_wear).parameters,
+                    reason="apply_window_wear without the contact-feedback integration")
+@pytest.mark.filterwarnings("ignore:Taichi already runs")
+def test_contact_feedback_run(tmp_path):
+    text = (TINY_TOML.replace("horizon_km = 40000.0", "horizon_km = 20000.0")
+            .replace("[run]", "[physics]\noverrides = {contact_stiffness_n_per_m = 1.0e9}\n\n[run]"))
+    cfg = parse_config(text, name="feedback")
+    assert cfg.physics.contact_feedback and cfg.physics.parameters.contact_stiffness_n_per_m == 1e9
+    sim.simulate_into(cfg, tmp_path, progress=False, check_invariants=True)
+    df = lifecycle(tmp_path)
+    assert len(df) == 2 * N_WHEELS and (df["mean_wear_mm"] > 0).all()
