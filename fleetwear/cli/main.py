@@ -146,5 +146,6 @@ def main(argv=None) -> int:
         _STDOUT = None
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # run the package's module, not this __main__ copy of it
+    from fleetwear.cli.main import main as _main
+    sys.exit(_main())
