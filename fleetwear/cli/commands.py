@@ -129,14 +129,29 @@ def cmd_calibrate(args):
 
 
 def cmd_demo(args):
+    """The default studies: stability figure, the paper's figures, the default fleet run."""
+    from ..analysis import paper
     from ..plots.stability import plot_critical_curves
     params = load_preset(args.preset)
-    out = Path(args.out) / "stability"
-    out.mkdir(parents=True, exist_ok=True)
-    path = plot_critical_curves(params, out / "critical_curves.png")
+    out = Path(args.out)
+    (out / "stability").mkdir(parents=True, exist_ok=True)
+    path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
     pts = stability.hopf_points(params, "beta", load_n=params.wheel_load_n_default)
-    emit({"figures": [str(path)], "hopf_beta": [p["value"] for p in pts]}, args.json,
-         f"wrote {path}; Hopf points in β: " + ", ".join(f"{p['value']:.4f}" for p in pts))
+    found = paper.reproduce(params, out / "paper")
+    obj = {"figures": [str(path)], "hopf_beta": [p["value"] for p in pts], "paper": list(found)}
+    lines = [f"wrote {path}; Hopf points in β: " + ", ".join(f"{p['value']:.4f}" for p in pts),
+             f"wrote the paper's figures into {out / 'paper'}"]
+    if not args.no_fleet:
+        from ..fleet.config import load_config
+        from ..fleet.simulate import run_fleet
+        cfg_path = Path(__file__).resolve().parents[2] / "configs" / "crh3-fleet.toml"
+        cfg = load_config(cfg_path)
+        summary = run_fleet(cfg, out / cfg.name, progress=True, force=True)
+        obj["fleet"] = {"out": str(out / cfg.name), "field_check_ok": summary["field_check"]["all_ok"],
+                        "wall_time_s": summary["wall_time_s"]}
+        lines.append(f"wrote the fleet run {out / cfg.name} in {summary['wall_time_s']:.0f} s "
+                     f"(field check {'ok' if summary['field_check']['all_ok'] else 'NOT ok'})")
+    emit(obj, args.json, "\n".join(lines))
 
 
 def cmd_bench(args):
@@ -231,7 +246,7 @@ def cmd_simulate(args):
     if prefix and not Path(prefix).parent.exists():
         raise UserInputError("--plot-prefix", prefix, "a prefix in an existing directory")
     run = simulate(params, speed_kmh, load_n=load_n, damping_ratio=xi, kd=kd, nd=nd,
-                   diameter_m=d_m, revolutions=revs)
+                   diameter_m=d_m, revolutions=revs, angle_bins=512)
     out = {"preset": params.name, "speed_kmh": speed_kmh, "load_kn": float(run.batch.load_n[0]) / 1e3,
            "damping_ratio": float(run.batch.damping_ratio[0]),
            "diameter_mm": float(run.batch.diameter_m[0]) * 1e3,
@@ -259,8 +274,15 @@ def cmd_simulate(args):
 
 
 def _polygon_of_run(params, run, distance_km):
-    """Polygon metrics of the run's wear scaled to ``distance_km`` (filled in by the wear model)."""
-    return {}
+    """Polygon metrics of the run's wear per revolution scaled to ``distance_km`` [km]."""
+    from ..analysis.polygon_growth import WheelProfiles, apply_window_wear
+    from ..physics import polygon
+    prof = WheelProfiles.round(run.batch.diameter_m, run.result.angle_bins)
+    apply_window_wear(params, prof, run.result, distance_km)
+    order, amp = polygon.dominant_order(prof.deviation_m, band=(10, 40))
+    return {"distance_km": distance_km, "polygon_order": int(order[0]),
+            "polygon_amplitude_um": float(amp[0] * 1e6),
+            "polygon_level_db": float(polygon.order_level_db(amp[0]))}
 
 
 def cmd_paper(args):
@@ -275,3 +297,33 @@ def cmd_paper(args):
     found = paper.reproduce(params, args.out, only)
     emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
          f"wrote {', '.join(found)} into {args.out}")
+
+
+def cmd_validate(args):
+    """Simulate each field case (no contact feedback) and compare order and f1."""
+    from ..analysis.polygon_growth import evolve
+    from ..io.field import read_field_cases
+    params = load_preset(args.preset)
+    cases = read_field_cases(args.field)
+    revs = require_positive("--revolutions", args.revolutions)
+    dist = require_positive("--distance-km", args.distance_km)
+    hist = evolve(params, cases["speed_kmh"].to_numpy(float), diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
+                  distance_km=dist, step_km=dist, revolutions=revs, contact_stiffness_n_per_m=0.0)
+    order, amp = hist.dominant((10, 40))
+    rows = []
+    for i, c in enumerate(cases.itertuples(index=False)):
+        f = float(hist.frequency_hz[-1, i])
+        ok = bool(c.order_low <= order[i] <= c.order_high)
+        if np.isfinite(c.frequency_hz):
+            ok = ok and abs(f / c.frequency_hz - 1) <= 0.01
+        rows.append({"case": c.case, "predicted_order": int(order[i]), "predicted_frequency_hz": f,
+                     "order_low": int(c.order_low), "order_high": int(c.order_high),
+                     "measured_frequency_hz": None if not np.isfinite(c.frequency_hz) else float(c.frequency_hz),
+                     "self_excited": bool(hist.self_excited[-1, i]), "ok": ok})
+    obj = {"preset": params.name, "field": args.field, "cases": rows, "all_ok": all(r["ok"] for r in rows)}
+    text = "\n".join(f"[{'ok' if r['ok'] else 'FAIL'}] {r['case']}: order {r['predicted_order']} "
+                     f"(field {r['order_low']}-{r['order_high']}), f1 {r['predicted_frequency_hz']:.1f} Hz"
+                     + (f" (field {r['measured_frequency_hz']:g})" if r["measured_frequency_hz"] else "")
+                     for r in rows)
+    emit(obj, args.json, text)
+    return 0 if obj["all_ok"] else 1

@@ -110,6 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="distance the window's wear is scaled to [km]")
     p.add_argument("--plot-prefix", help="write PREFIX_time.png, PREFIX_spectrum.png, PREFIX_polar.png")
 
+    p = cmd("validate", "simulate every case of a field CSV and check order and frequency")
+    p.add_argument("--field", required=True, help="CSV: case,train,speed_kmh,diameter_mm,order_low,order_high,frequency_hz,source")
+    p.add_argument("--preset", default=DEFAULT_PRESET)
+    p.add_argument("--revolutions", type=float, default=20.0)
+    p.add_argument("--distance-km", type=float, default=50000.0)
+
     p = cmd("paper", "reproduce the paper's figures (PNG + Parquet) into --out")
     p.add_argument("--preset", default=DEFAULT_PRESET)
     p.add_argument("--out", default="reports/paper")
@@ -118,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = cmd("demo", "the default study: writes figures into --out")
     p.add_argument("--out", default="reports")
     p.add_argument("--preset", default=DEFAULT_PRESET)
+    p.add_argument("--no-fleet", action="store_true", help="skip the default fleet run")
 
     p = cmd("bench", "benchmark the engines (prints JSON)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")

@@ -1,0 +1,94 @@
+"""Wear model (issue 4, in progress): per-pass wear, conservation, bin-visit averaging,
+the Table 1 field check and the simulate polygon outputs."""
+import json
+
+import numpy as np
+import pytest
+
+from fleetwear.analysis.polygon_growth import WheelProfiles, apply_window_wear, evolve
+from fleetwear.cli.main import main
+from fleetwear.physics import polygon, wear
+
+FIELD = "data/field/dong_cao_2022_table1.csv"
+
+
+def test_wear_coefficient_gives_field_mean_wear(calibrated):
+    # Kw is set for 0.055 mm per 10,000 km at 300 km/h, 920 mm, 80 kN (docs/wear.md)
+    h = evolve(calibrated, np.array([300.0]), diameter_m=0.92, distance_km=10_000, step_km=10_000,
+               revolutions=10)
+    assert h.extra["mean_wear_m"][0][0] == pytest.approx(0.055e-3, rel=0.05)
+
+
+def test_wear_never_adds_material_and_diameter_only_shrinks(calibrated):
+    h = evolve(calibrated, np.array([288.0, 300.0]), diameter_m=np.array([0.92, 0.915]),
+               distance_km=20_000, step_km=5_000, revolutions=10, contact_stiffness_n_per_m=1.2e9)
+    assert np.all(np.diff(h.diameter_m, axis=0) < 0)
+    # r(θ) non-increasing at every θ in one more step
+    prof = WheelProfiles.round(np.array([0.92]))
+    before = prof.radius_m.copy()
+    apply_window_wear(calibrated, prof, _window(calibrated), 5_000)
+    assert np.all(prof.radius_m <= before)
+    assert prof.diameter_m[0] < 0.92
+
+
+def _window(params):
+    from fleetwear.analysis.polygon_growth import wear_window
+    from fleetwear.engine.batch import WheelBatch
+    from fleetwear.engine.taichi_engine import TaichiEngine
+    batch = WheelBatch.from_values(params, speed_kmh=np.array([288.0]))
+    return wear_window(TaichiEngine(params), params, batch, WheelProfiles.round(batch.diameter_m), 6)
+
+
+def test_uniform_force_gives_round_wheel(literal):
+    # The literal preset is stable: constant creep force, so the wear must be uniform to
+    # round-off whatever the speed (the bin-visit averaging removes the sampling pattern).
+    h = evolve(literal, np.array([36.0, 250.0, 300.0]), diameter_m=0.92, distance_km=10_000,
+               step_km=10_000, revolutions=6)
+    assert np.all(h.order_amplitude_m[-1, :, 1:].max(axis=1) < 1e-12)
+
+
+def test_outside_window_no_polygon_inside_dominant_orders(calibrated):
+    # Fig. 10: uniform wear at 27 and 342 km/h (below a 1 nm noise floor); 24, 21 at 252, 288 km/h
+    h = evolve(calibrated, np.array([27.0, 342.0, 252.0, 288.0]), diameter_m=0.92,
+               distance_km=50_000, step_km=50_000, revolutions=20)
+    order, amp = h.dominant((10, 40))
+    assert amp[0] < 1e-9 and amp[1] < 1e-9
+    assert list(order[2:]) == [24, 21] and np.all(amp[2:] > 1e-8)
+
+
+def test_validate_table1(capsys):
+    rc = main(["validate", "--field", FIELD, "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 0 and d["all_ok"]
+    assert [c["predicted_order"] for c in d["cases"]] == [20, 19, 18]
+    for c in d["cases"]:
+        assert abs(c["predicted_frequency_hz"] / c["measured_frequency_hz"] - 1) <= 0.01
+
+
+def test_validate_fails_on_wrong_orders(tmp_path, capsys):
+    bad = tmp_path / "f.csv"
+    text = open(FIELD).read().replace("20,20,580.1", "22,23,580.1")
+    bad.write_text(text)
+    rc = main(["validate", "--field", str(bad), "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 1 and not d["all_ok"] and d["cases"][0]["ok"] is False
+
+
+def test_validate_bad_csv_exit_2(tmp_path, capsys):
+    bad = tmp_path / "f.csv"
+    bad.write_text(open(FIELD).read().replace(",915,", ",1500,"))
+    rc = main(["validate", "--field", str(bad)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "diameter_mm" in err and "row 1" in err and err.count("\n") == 1
+
+
+def test_simulate_json_polygon(capsys):
+    rc = main(["simulate", "--speed-kmh", "300", "--diameter-mm", "915", "--revolutions", "20", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 0 and d["polygon_order"] == 20 and d["distance_km"] == 10000.0
+    assert d["polygon_level_db"] == pytest.approx(polygon.order_level_db(d["polygon_amplitude_um"] * 1e-6))
+
+
+def test_wear_depth_eq2():
+    assert wear.wear_depth_per_pass(-100.0, 2e-12, 7800.0, 0.02) == pytest.approx(2e-12 * 100 / 156)
+    np.testing.assert_array_equal(wear.apply_wear(np.ones(3), np.array([-1.0, 0.0, 0.5])), [1.0, 1.0, 0.5])
