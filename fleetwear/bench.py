@@ -15,6 +15,7 @@ Prints ONE JSON object::
      "dynamics": [{"wheels": N, "engine": "taichi"|"numpy"|"scipy",
                    "wheel_seconds_per_second": X, "max_rel_error": E}, ...],
      "ratios": {"taichi_over_numpy_4096": R1, "taichi_over_scipy": R2},
+     "wear": {"wheels": 4096, "angle_bins": 512, "wheel_seconds_per_second": X, "slowdown": S},
      "settings": {...}}
 """
 from __future__ import annotations
@@ -33,6 +34,10 @@ from .presets import DEFAULT_PRESET, load_preset
 
 SPEED_RANGE_KMH = (30.0, 340.0)
 ACCURACY_SPEEDS_KMH = (60.0, 150.0, 240.0, 330.0)
+
+
+#: angle bins of the wear benchmark (the profile resolution of docs/wear.md)
+WEAR_BINS = 512
 
 
 def _fleet(params, n):
@@ -134,6 +139,17 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
                  "wheel_seconds_per_second": _rounded(rates["scipy"]), "max_rel_error": 0.0})
 
     ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
+    # wear accumulation: the same window with the creep force binned on 512 wheel angles
+    batch, state = _fleet(p, ref_n)
+    tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS)
+    plain = binned = np.inf
+    for _ in range(repeats):
+        plain = min(plain, _best_wall(lambda: tengine.run(batch, state, duration_s), 1))
+        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, duration_s, angle_bins=WEAR_BINS), 1))
+    wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS,
+            "wheel_seconds_per_second": _rounded(ref_n * duration_s / binned),
+            "slowdown": _rounded(binned / plain - 1.0, 3)}
+    say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins: slowdown {wear['slowdown']:.1%}")
     ratios = {
         f"taichi_over_numpy_{ref_n}": _rounded(rates[("taichi", ref_n)] / rates[("numpy", ref_n)]),
         "taichi_over_scipy": _rounded(rates[("taichi", ref_n)] / rates["scipy"]),
@@ -142,6 +158,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
         "threads": int(_taichi.active_threads()),
         "dynamics": rows,
         "ratios": ratios,
+        "wear": wear,
         "settings": {
             "preset": p.name, "dt_s": dt_s, "window_s": duration_s, "speed_range_kmh": list(SPEED_RANGE_KMH),
             "repeats": repeats, "lanes": lanes, "interleave": interleave,

@@ -122,7 +122,8 @@ def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0
                   revolutions=revolutions, contact_stiffness_n_per_m=0.0)
     order, amp = hist.dominant((10, 40))
     rows = []
-    fig, axes = plt.subplots(3, 5, figsize=(22, 14), subplot_kw={"projection": "polar"})
+    fig, axes = plt.subplots(3, 5, figsize=(30, 22), subplot_kw={"projection": "polar"})
+    fig.subplots_adjust(hspace=0.75, wspace=0.55, top=0.93, bottom=0.06)
     for i, ((v, d), ax) in enumerate(zip(cases, axes.flat)):
         line = float(hist.frequency_hz[-1, i])
         rows.append({"speed_kmh": v, "diameter_mm": d, "dominant_order": int(order[i]),
