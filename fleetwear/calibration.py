@@ -31,7 +31,6 @@ finding, bands by denser sampling).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,7 +38,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import qmc
 
-from .errors import UserInputError
+from .errors import UserInputError, read_toml_file
 from .physics import stability
 from .physics.wheel import KMH
 from .presets import WheelRailParameters
@@ -107,12 +106,7 @@ class Targets:
 def load_targets(path) -> Targets:
     """Read and validate a targets TOML file; errors name the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserInputError("--targets", str(path), "an existing TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserInputError(f"--targets {path}", str(exc), "valid TOML") from None
+    data = read_toml_file(path, "--targets")
     where = path.name
     unknown = set(data) - {"free", "hopf", "frequency_band", "limit_cycle_band"}
     if unknown:

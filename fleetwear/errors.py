@@ -29,3 +29,18 @@ def require_nonnegative(where: str, value) -> float:
     if not (v >= 0 and v < float("inf")):
         raise UserInputError(where, value, "a finite number >= 0")
     return v
+
+
+def read_toml_file(path, option: str) -> dict:
+    """Parse a TOML file; a missing file or bad TOML is a UserInputError naming ``option``."""
+    import tomllib
+    from pathlib import Path
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (FileNotFoundError, IsADirectoryError):
+        raise UserInputError(option, str(path), "an existing TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"{option} {path}", str(exc), "valid TOML") from None
+    except UnicodeDecodeError:
+        raise UserInputError(option, str(path), "a UTF-8 text file") from None

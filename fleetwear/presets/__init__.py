@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserInputError
+from ..errors import UserInputError, read_toml_file
 from ..physics.modal import modal_damping, modal_stiffness
 
 PRESET_DIR = Path(__file__).parent
@@ -182,12 +181,7 @@ def available_presets() -> dict[str, Path]:
 def load_preset_file(path) -> WheelRailParameters:
     """Load a preset from a TOML file (a user file or a shipped one)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserInputError("preset file", str(path), "an existing TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserInputError(f"preset file {path}", str(exc), "valid TOML") from None
+    data = read_toml_file(path, "preset file")
     return WheelRailParameters.from_dict(data, where=f"preset {path.name}")
 
 
