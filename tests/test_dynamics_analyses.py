@@ -131,3 +131,16 @@ def test_bad_arguments(capsys, argv, needle):
     rc = main(argv)
     err = capsys.readouterr().err
     assert rc == 2 and needle in err and err.count("\n") == 1
+
+
+def test_simulate_plot_prefix_writes_png_and_parquet(tmp_path, capsys):
+    import pyarrow.parquet as pq
+    prefix = tmp_path / "w180"
+    rc = main(["simulate", "--speed-kmh", "180", "--revolutions", "6", "--plot-prefix", str(prefix), "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert rc == 0 and all((tmp_path / f"w180_{s}.png").stat().st_size > 10_000 for s in ("time", "spectrum"))
+    hist = pq.read_table(d["data"][0])
+    assert set(hist.schema.names) >= {"time_s", "x_m", "v_m_s", "z_m", "force_n"}
+    assert b"fleetwear.config" in hist.schema.metadata
+    spec = pq.read_table(d["data"][1]).to_pandas()
+    assert abs(spec.loc[spec.amplitude_n.idxmax(), "frequency_hz"] - d["frequency_hz"]) < 5.0

@@ -128,8 +128,8 @@ def detect_hopf(res: SweepResult) -> list:
 
     An onset is where a sweep arriving from rest starts to oscillate. Its location is the zero
     of the measured decay rate, extrapolated from the two rest points before it (there the
-    simulated rate equals the linear one); failing that, the zero of A² extrapolated from the
-    branch; failing that, the middle of the bracketing interval.
+    simulated rate equals the linear one); failing that, on a supercritical branch, the zero
+    of A² extrapolated from the branch; failing that, the middle of the bracketing interval.
 
     It is **subcritical** when the up and down sweeps disagree beside it (hysteresis: both
     settled, amplitudes a factor 3 apart), or when the branch does not follow the square-root
@@ -153,10 +153,15 @@ def detect_hopf(res: SweepResult) -> list:
             i_rest = i if step == 1 else i + 1
             amp, rate = res.amplitude_m[d], res.growth_rate_per_s[d]
             value = _rate_zero(v, rate, amp, [i_rest, i_rest - step, i_rest - 2 * step])
-            a0, branch = _amplitude_zero(v, amp, converged[d], [i_osc + k * step for k in range(3)])
+            # branch points to judge the √ law by; a point sitting on the Hopf point itself
+            # (within a quarter of the grid spacing) has not settled and says nothing
+            h = abs(v[1] - v[0])
+            ref0 = min(res.linear_hopf, key=lambda x: abs(x - v[i_osc])) if res.linear_hopf else None
+            cand = [i_osc + k * step for k in range(4)]
+            if ref0 is not None:
+                cand = [j for j in cand if 0 <= j < v.size and abs(v[j] - ref0) > 0.25 * h]
+            a0, branch = _amplitude_zero(v, amp, converged[d], cand[:3])
             method = "decay rate"
-            if value is None:
-                value, method = (a0, "amplitude") if a0 is not None else (0.5 * (v[i] + v[i + 1]), "bracket")
             other = "down" if d == "up" else "up"
             win = np.arange(max(i - 2, 0), min(i + 4, v.size))
             both = win[settled[d][win] & settled[other][win]]
@@ -165,13 +170,21 @@ def detect_hopf(res: SweepResult) -> list:
             hysteresis = bool(np.any((hi > REST_AMPLITUDE_M) & (hi > 3.0 * lo)))
             jump = False
             if len(branch) >= 2:
-                ref = res.linear_hopf and min(res.linear_hopf, key=lambda h: abs(h - value)) or value
+                guess = value if value is not None else 0.5 * (v[i] + v[i + 1])
+                ref = res.linear_hopf and min(res.linear_hopf, key=lambda h: abs(h - guess)) or guess
                 d1, d2 = abs(v[branch[0]] - ref), abs(v[branch[1]] - ref)
                 if d2 > d1 > 0:
                     jump = bool(amp[branch[0]] > 1.2 * amp[branch[1]] * np.sqrt(d1 / d2))
+            subcritical = hysteresis or jump
+            if value is None:
+                # A² extrapolation holds only on a supercritical branch; otherwise the bracket
+                if a0 is not None and not subcritical:
+                    value, method = a0, "amplitude"
+                else:
+                    value, method = 0.5 * (v[i] + v[i + 1]), "bracket"
             lin = min(res.linear_hopf, key=lambda h: abs(h - value)) if res.linear_hopf else None
             out.append({"value": float(value), "linear_value": lin, "method": method,
-                        "kind": "subcritical" if (hysteresis or jump) else "supercritical",
+                        "kind": "subcritical" if subcritical else "supercritical",
                         "hysteresis": hysteresis, "jump": jump, "sweep": d,
                         "direction": "destabilising" if step == 1 else "stabilising"})
     out.sort(key=lambda h: h["value"])

@@ -51,6 +51,8 @@ def fig6(params, out):
     from ..plots.dynamics import plot_time_and_phase
     speeds = np.array([27.0, 36.0, 180.0, 324.0, 342.0])
     run = simulate(params, speeds, revolutions=12)
+    from ..io.analysis import write_histories
+    write_histories(out / "fig6_histories.parquet", run, params, {"speeds_kmh": speeds.tolist()})
     found = {}
     for i, v in enumerate(speeds):
         path = out / f"fig6_time_phase_{v:.0f}kmh.png"
@@ -69,6 +71,9 @@ def fig8ab(params, out):
     for nd in (1.0, 3.0):
         run = simulate(params, np.full(3, speed), kd=kd, nd=np.full(3, nd), revolutions=40)
         f, a = force_spectrum(run)
+        from ..io.analysis import write_spectra
+        write_spectra(out / f"fig8_spectrum_nd{nd:.0f}.parquet", f, a, [f"kd={k:g}" for k in kd], params,
+                      {"beta": 1.6, "kd": kd.tolist(), "nd": nd})
         f2 = run.rotation_hz[0]
         plot_force_spectrum(f, a, [f"kd = {k:g}, nd = {nd:g}" for k in kd],
                             out / f"fig8_spectrum_nd{nd:.0f}.png", fmax_hz=700,
@@ -85,6 +90,9 @@ def fig10a(params, out):
     speeds = np.array([198.0, 234.0, 252.0, 270.0, 288.0, 308.0])
     run = simulate(params, speeds, revolutions=30)
     f, a = force_spectrum(run)
+    from ..io.analysis import write_spectra
+    write_spectra(out / "fig10a_spectra.parquet", f, a, [f"{v:.0f} km/h" for v in speeds], params,
+                  {"speeds_kmh": speeds.tolist()})
     plot_force_spectrum(f, a, [f"{v:.0f} km/h: {fl:.2f} Hz" for v, fl in zip(speeds, run.frequency_hz)],
                         out / "fig10a_spectra.png", fmax_hz=800,
                         title="Creep-force spectra in the unstable window (Fig. 10a)")

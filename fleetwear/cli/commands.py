@@ -265,7 +265,12 @@ def cmd_simulate(args):
             fnd = run.batch.dynamic_load_ratio[0] * run.rotation_hz[0]
             marks.append((fnd, f"nd·f2 = {fnd:.1f} Hz"))
         plot_force_spectrum(f, a, [f"{speed_kmh:g} km/h"], f"{prefix}_spectrum.png", marks=marks)
+        from ..io.analysis import write_histories, write_spectra
+        options = {k: v for k, v in vars(args).items() if k != "json"}
+        write_histories(f"{prefix}_history.parquet", run, params, options)
+        write_spectra(f"{prefix}_spectrum.parquet", f, a, [f"{speed_kmh:g} km/h"], params, options)
         out["plots"] = [f"{prefix}_time.png", f"{prefix}_spectrum.png"]
+        out["data"] = [f"{prefix}_history.parquet", f"{prefix}_spectrum.parquet"]
     text = (f"{params.name} at {speed_kmh:g} km/h: "
             + ("SELF-EXCITED" if out["self_excited"] else "stable")
             + f", amplitude {out['amplitude_m']*1e6:.4g} µm, creep-force line {out['frequency_hz']:.2f} Hz,"

@@ -46,3 +46,42 @@ def write_bifurcation(path, res, params, options: dict) -> None:
                      "frequency_hz": np.nan_to_num(res.frequency_hz[d], nan=0.0),
                      "self_excited": res.oscillating(d),
                      "linear_growth_rate_per_s": res.linear_growth_rate_per_s})
+
+
+HISTORY_SCHEMA = pa.schema([
+    _f("wheel", pa.int32()),
+    _f("speed_kmh", pa.float64()),
+    _f("time_s", pa.float64()),
+    _f("x_m", pa.float64()),
+    _f("v_m_s", pa.float64()),
+    _f("z_m", pa.float64()),
+    _f("force_n", pa.float64()),
+])
+
+SPECTRUM_SCHEMA = pa.schema([
+    _f("wheel", pa.int32()),
+    _f("label", pa.string()),
+    _f("frequency_hz", pa.float64()),
+    _f("amplitude_n", pa.float64()),
+])
+
+
+def write_histories(path, run, params, options: dict) -> None:
+    """Decimated x, ẋ, z, Fτ histories of a :class:`~fleetwear.analysis.single.WheelRun`, one
+    row group per wheel."""
+    r = run.result
+    with LifecycleWriter(path, HISTORY_SCHEMA, analysis_metadata(params, options)) as w:
+        for i in range(run.batch.n_wheels):
+            n = r.time_s.size
+            w.write({"wheel": np.full(n, i, dtype=np.int32), "speed_kmh": np.full(n, run.batch.speed_kmh[i]),
+                     "time_s": r.time_s, "x_m": r.x_m[i], "v_m_s": r.v_m_s[i], "z_m": r.z_m[i],
+                     "force_n": r.force_n[i]})
+
+
+def write_spectra(path, freq_hz, amplitude_n, labels, params, options: dict) -> None:
+    """Creep-force amplitude spectra (one row group per spectrum)."""
+    with LifecycleWriter(path, SPECTRUM_SCHEMA, analysis_metadata(params, options)) as w:
+        for i, (amp, lab) in enumerate(zip(amplitude_n, labels)):
+            n = freq_hz.size
+            w.write({"wheel": np.full(n, i, dtype=np.int32), "label": np.array([lab] * n),
+                     "frequency_hz": freq_hz, "amplitude_n": amp})
