@@ -10,11 +10,7 @@ import json
 import numpy as np
 import pyarrow as pa
 
-from .parquet import LifecycleWriter
-
-
-def _f(name, type_):
-    return pa.field(name, type_, nullable=False)
+from .parquet import LifecycleWriter, _f
 
 
 BIFURCATION_SCHEMA = pa.schema([
