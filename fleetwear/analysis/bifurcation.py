@@ -65,7 +65,7 @@ def sweep(params, vary, values, beta=1.6, load_n=None, damping_ratio=None, windo
     amp = {d: np.zeros(n) for d in order}
     rate = {d: np.zeros(n) for d in order}
     freq = {d: np.full(n, np.nan) for d in order}
-    state = prev_eq = None
+    state = prev_eq = last = None
     rec_every = 4
     for k in range(n):
         idx = np.array([order["up"][k], order["down"][k]])

@@ -1,7 +1,6 @@
 """Implementations of the CLI subcommands (argument checking, then library calls)."""
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
