@@ -125,15 +125,17 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
-SPINUP_S = 0.3  # from steady sliding + 10 nm to the limit cycle (growth 50-300 1/s) [s]
+SPINUP_S = 0.2  # from steady sliding + 0.1 µm to the limit cycle (~0.24 µm; growth 10-300 1/s) [s]
+SPINUP_PERTURBATION_M = 1e-7  # the kick that starts the spin-up [m]
 
 
 def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revolutions,
-                contact_stiffness_n_per_m=0.0, spinup_s=SPINUP_S, perturbation_m=1e-8):
+                contact_stiffness_n_per_m=0.0, spinup_s=SPINUP_S, perturbation_m=SPINUP_PERTURBATION_M,
+                record_every=4):
     """One measured window of ``revolutions`` turns after a spin-up, binned by wheel angle.
 
     Returns the :class:`~fleetwear.engine.batch.WindowResult` of the measured window (with the
-    creep-force history recorded every 4 steps, for the line frequency).
+    creep-force history recorded every ``record_every`` steps, for the line frequency).
     """
     kc = float(contact_stiffness_n_per_m)
     prof = profiles.deviation_m if kc > 0 else None
@@ -142,7 +144,7 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
     s = spin.state
     start = EngineState(s.x_m, s.v_m_s, s.z_m, s.force_n, s.t_s, np.zeros_like(s.theta_rad))
-    return engine.run(batch, start, window_duration_s(batch, revolutions, engine.dt_s), record_every=4,
+    return engine.run(batch, start, window_duration_s(batch, revolutions, engine.dt_s), record_every=record_every,
                       record=("force",), angle_bins=profiles.deviation_m.shape[1],
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
 

@@ -88,9 +88,6 @@ DOMINANT_BAND = (10, 40)
 PROFILE_SAMPLE_WHEELS = 16
 """Wheels whose full profile goes to ``profiles.parquet`` (evenly spread over the ids)."""
 
-PERTURBATION_M = 1e-8
-"""Kick of x away from steady sliding at the start of every window's spin-up [m]."""
-
 LINE_METHODS = ("refined", "spectral")
 """How the creep-force line f1 is measured (``line_method`` of :func:`run_fleet`):
 
@@ -112,6 +109,10 @@ RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "summary
 
 _EVENT_NONE, _EVENT_REPROFILE, _EVENT_REPLACE = 0, 1, 2   # codes into io.parquet.EVENT_VALUES
 _REASON_INTERVAL, _REASON_THRESHOLD, _REASON_SCRAP = 0, 1, 2  # codes into REASON_VALUES
+
+#: force history sampling of the fleet windows, in steps (dt 1.25e-5 s → 6.25 kHz, ten
+#: samples per period of the ~580 Hz line; half the memory and FFT work of every 4 steps)
+LINE_RECORD_EVERY = 8
 
 LINE_CHUNK_WHEELS = 256
 """Wheels analysed at a time by :func:`creep_force_line_hz` (bounds its memory)."""
@@ -197,7 +198,7 @@ def creep_force_line_hz(params, result, self_excited, method: str = "refined",
             else:
                 from ..engine.signal import spectral_peak_frequency
                 seg = f[:, int(round(f.shape[-1] * 0.5)):]   # the last half, as self_excited_line_hz
-                out[idx] = spectral_peak_frequency(seg, fs, min_frequency_hz=f_min)
+                out[idx] = spectral_peak_frequency(seg, fs, min_frequency_hz=f_min, pad_factor=2)
     return out
 
 
@@ -311,7 +312,8 @@ def simulate_into(config: FleetConfig, run_dir, progress: bool = True,
                                            damping_ratio=sample.damping_ratio,
                                            diameter_m=profiles.diameter_m)
             res = wear_window(engine, params, batch, profiles, config.run.window_revolutions,
-                              contact_stiffness_n_per_m=kc, perturbation_m=PERTURBATION_M)
+                              contact_stiffness_n_per_m=kc,
+                              record_every=LINE_RECORD_EVERY)
             if check_invariants:
                 d_before, r_before = profiles.diameter_m.copy(), profiles.radius_m
             # the profile's quasi-static feedback is integrated over the step (kc > 0 only)
