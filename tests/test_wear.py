@@ -92,3 +92,15 @@ def test_simulate_json_polygon(capsys):
 def test_wear_depth_eq2():
     assert wear.wear_depth_per_pass(-100.0, 2e-12, 7800.0, 0.02) == pytest.approx(2e-12 * 100 / 156)
     np.testing.assert_array_equal(wear.apply_wear(np.ones(3), np.array([-1.0, 0.0, 0.5])), [1.0, 1.0, 0.5])
+
+
+def test_fig8c_low_order_from_dynamic_load_plus_fixed_frequency_order(calibrated):
+    # Fig. 8c: kd = 0.25, nd = 3 at β = 1.6: a 3rd-order polygon (locked to the wheel by
+    # eq. 15) plus the high fixed-frequency order, within ±1 of round(f1/f2)
+    h = evolve(calibrated, np.array([288.0]), diameter_m=0.92, distance_km=50_000, step_km=50_000,
+               revolutions=20, kd=0.25, nd=3.0)
+    amp = h.order_amplitude_m[-1, 0]
+    assert np.argmax(amp[1:]) + 1 == 3
+    high, high_amp = h.dominant((10, 40))
+    ratio = h.frequency_hz[-1, 0] / (80.0 / (np.pi * 0.92))
+    assert abs(int(high[0]) - round(ratio)) <= 1 and high_amp[0] > 1e-7
