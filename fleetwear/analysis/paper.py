@@ -102,14 +102,16 @@ def fig10a(params, out):
             "linear_frequency_hz": lin.tolist(), "png": str(out / "fig10a_spectra.png")}
 
 
-def reproduce(params, out_dir, only=None) -> dict:
+def reproduce(params, out_dir, only=None, wear_options=None) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = only or FIGURES
-    return {name: globals()[name](params, out) for name in names}
+    return {name: globals()[name](params, out, **(wear_options or {})) if name == "fig10bi"
+            else globals()[name](params, out) for name in names}
 
 
-def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0):
+def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0,
+            contact_stiffness_n_per_m=0.0):
     """Circumferential wear shapes (Fig. 10b-i), Table 1 wheels and Fig. 8c, without contact
     feedback: the dominant order (band 10-40) and its level after ``distance_km``.
 
@@ -127,7 +129,7 @@ def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0
     speeds = np.array([c[0] for c in cases], dtype=float)
     diam = np.array([c[1] for c in cases], dtype=float) / 1e3
     hist = evolve(params, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km,
-                  revolutions=revolutions, contact_stiffness_n_per_m=0.0)
+                  revolutions=revolutions, contact_stiffness_n_per_m=contact_stiffness_n_per_m)
     order, amp = hist.dominant((10, 40))
     rows = []
     fig, axes = plt.subplots(3, 5, figsize=(30, 22), subplot_kw={"projection": "polar"})
@@ -142,7 +144,8 @@ def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0
                                  f"{order_level_db(amp[i]):.1f} dB")
     for ax in axes.flat[len(cases):]:
         ax.set_visible(False)
-    fig.suptitle(f"Wear shapes after {distance_km:,.0f} km, no contact feedback, R = {revolutions:g}")
+    fb = f"k_c = {contact_stiffness_n_per_m:.3g} N/m" if contact_stiffness_n_per_m > 0 else "no contact feedback"
+    fig.suptitle(f"Wear shapes after {distance_km:,.0f} km in {step_km:,.0f} km steps, {fb}, R = {revolutions:g}")
     fig.savefig(out / "fig10bi_wear_shapes.png", dpi=70)
     plt.close(fig)
     return {"cases": rows, "png": str(out / "fig10bi_wear_shapes.png")}

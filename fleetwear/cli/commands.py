@@ -298,7 +298,10 @@ def cmd_paper(args):
         bad = [s for s in only if s not in paper.FIGURES]
         if bad:
             raise UserInputError("--only", bad[0], f"one of {', '.join(paper.FIGURES)}")
-    found = paper.reproduce(params, args.out, only)
+    wear_options = {"revolutions": require_positive("--revolutions", args.revolutions),
+                    "step_km": require_positive("--step-km", args.step_km),
+                    "contact_stiffness_n_per_m": require_nonnegative("--contact-stiffness", args.contact_stiffness)}
+    found = paper.reproduce(params, args.out, only, wear_options=wear_options)
     emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
          f"wrote {', '.join(found)} into {args.out}")
 

@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default=DEFAULT_PRESET)
     p.add_argument("--out", default="reports/paper")
     p.add_argument("--only", help="comma-separated subset, e.g. fig5,fig9")
+    p.add_argument("--revolutions", type=float, default=20.0, help="fig10bi: window R [revolutions]")
+    p.add_argument("--step-km", type=float, default=5000.0, help="fig10bi: mileage step [km]")
+    p.add_argument("--contact-stiffness", type=float, default=0.0, help="fig10bi: k_c [N/m] (0 = off)")
 
     p = cmd("demo", "the default study: writes figures into --out")
     p.add_argument("--out", default="reports")
