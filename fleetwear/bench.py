@@ -15,7 +15,7 @@ Prints ONE JSON object::
      "dynamics": [{"wheels": N, "engine": "taichi"|"numpy"|"scipy",
                    "wheel_seconds_per_second": X, "max_rel_error": E}, ...],
      "ratios": {"taichi_over_numpy_4096": R1, "taichi_over_scipy": R2},
-     "wear": {"wheels": 4096, "angle_bins": 512, "wheel_seconds_per_second": X, "slowdown": S},
+     "wear": {"wheels": 4096, "angle_bins": 256, "wheel_seconds_per_second": X, "slowdown": S},
      "settings": {...}}
 """
 from __future__ import annotations
@@ -36,8 +36,10 @@ SPEED_RANGE_KMH = (30.0, 340.0)
 ACCURACY_SPEEDS_KMH = (60.0, 150.0, 240.0, 330.0)
 
 
-#: angle bins of the wear benchmark (the profile resolution of docs/wear.md)
-WEAR_BINS = 512
+#: angle bins of the wear benchmark: the creep-force bins the wear model uses
+#: (``analysis.polygon_growth.FORCE_BINS``; the profile itself has 512 points)
+WEAR_BINS = 256
+WEAR_WINDOWS = 5
 
 
 def _fleet(params, n):
@@ -139,15 +141,18 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
                  "wheel_seconds_per_second": _rounded(rates["scipy"]), "max_rel_error": 0.0})
 
     ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
-    # wear accumulation: the same window with the creep force binned on 512 wheel angles
+    # wear accumulation: a window with and without the creep force binned by wheel angle; the
+    # window is WEAR_WINDOWS x longer (fleet windows are ~0.7 s: the bins' allocation and copy
+    # per call must not dominate as they would in a 0.02 s window)
     batch, state = _fleet(p, ref_n)
     tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS)
+    wear_s = WEAR_WINDOWS * duration_s
     plain = binned = np.inf
     for _ in range(repeats):
-        plain = min(plain, _best_wall(lambda: tengine.run(batch, state, duration_s), 1))
-        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, duration_s, angle_bins=WEAR_BINS), 1))
-    wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS,
-            "wheel_seconds_per_second": _rounded(ref_n * duration_s / binned),
+        plain = min(plain, _best_wall(lambda: tengine.run(batch, state, wear_s), 1))
+        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, wear_s, angle_bins=WEAR_BINS), 1))
+    wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS, "window_s": _rounded(wear_s),
+            "wheel_seconds_per_second": _rounded(ref_n * wear_s / binned),
             "slowdown": _rounded(binned / plain - 1.0, 3)}
     say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins: slowdown {wear['slowdown']:.1%}")
     ratios = {

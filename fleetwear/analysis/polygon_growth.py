@@ -24,6 +24,25 @@ from ..engine.batch import EngineState, WheelBatch
 from ..physics import polygon, wear, wheel
 
 N_BINS = 512  # profile resolution: 512 points round the wheel, 5.6 mm at 920 mm (docs/wear.md)
+#: wheel-angle bins of the creep force in the kernel: 256 resolve orders up to 128 (the band of
+#: interest is 10-40) at a third of the kernel cost of 512 (docs/performance.md); the wear
+#: pattern is interpolated spectrally onto the N_BINS-point profile
+FORCE_BINS = 256
+
+
+def resample_periodic(values, n_out):
+    """Band-limited (FFT) resampling of periodic rows (..., n_in) onto ``n_out`` points."""
+    v = np.asarray(values, dtype=float)
+    n_in = v.shape[-1]
+    if n_in == n_out:
+        return v
+    spec = np.fft.rfft(v, axis=-1)
+    keep = min(n_in, n_out) // 2 + 1
+    out = np.zeros(v.shape[:-1] + (n_out // 2 + 1,), dtype=complex)
+    out[..., :keep] = spec[..., :keep]
+    if n_in < n_out and n_in % 2 == 0:
+        out[..., n_in // 2] *= 0.5  # split the Nyquist term of the coarse grid
+    return np.fft.irfft(out, n=n_out, axis=-1) * (n_out / n_in)
 
 
 @dataclass
@@ -33,7 +52,7 @@ class WheelProfiles:
     Attributes
     ----------
     diameter_m : (n,) mean diameter D [m]
-    deviation_m : (n, K) radius deviation δr(θ) from D/2 at θ_k = 2π k/K [m] (mean zero)
+    deviation_m : (n, K) radius deviation δr(θ) from D/2 at the bin centres θ_k = 2π (k + ½)/K [m] (mean zero)
     """
 
     diameter_m: np.ndarray
@@ -59,6 +78,16 @@ def window_duration_s(batch: WheelBatch, revolutions, dt_s) -> float:
     return float(np.ceil(revolutions / f2.min() / dt_s) * dt_s)
 
 
+def _bins_to_points(per_bin, n_points):
+    """Values on K bins [2πk/K, 2π(k+1)/K) → values at the profile's bin centres on n points."""
+    kb = per_bin.shape[-1]
+    spec = np.fft.rfft(per_bin, axis=-1)
+    # shift from the coarse bin centres (k+½)/K to the fine ones (j+½)/n: phase of each order
+    m = np.arange(spec.shape[-1])
+    spec = spec * np.exp(2j * np.pi * m * (0.5 / n_points - 0.5 / kb))
+    return np.maximum(resample_periodic(np.fft.irfft(spec, n=kb, axis=-1), n_points), 0.0)
+
+
 def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
                       contact_stiffness_n_per_m=0.0, load_n=None) -> np.ndarray:
     """Remove the wear of ``step_km`` [km], scaled from the window ``result``; in place.
@@ -80,8 +109,8 @@ def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
         result.mean_force_by_angle_n(), params.wear_coefficient_kg_per_n_m,
         params.wear_density_kg_per_m3, params.wear_band_width_m), 0.0)
     k = profiles.deviation_m.shape[1]
-    if per_rev.shape[1] != k:
-        raise ValueError(f"window has {per_rev.shape[1]} angle bins, profiles have {k}")
+    if per_rev.shape[1] != k:  # force bins → profile points (bin centres are offset by half a bin)
+        per_rev = _bins_to_points(per_rev, k)
     revs = step_km * wear.revolutions_per_km(profiles.diameter_m)
     mean_rev = per_rev.mean(axis=1)
     old = profiles.radius_m
@@ -145,7 +174,7 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
     s = spin.state
     start = EngineState(s.x_m, s.v_m_s, s.z_m, s.force_n, s.t_s, np.zeros_like(s.theta_rad))
     return engine.run(batch, start, window_duration_s(batch, revolutions, engine.dt_s), record_every=record_every,
-                      record=("force",), angle_bins=profiles.deviation_m.shape[1],
+                      record=("force",), angle_bins=min(FORCE_BINS, profiles.deviation_m.shape[1]),
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
 
 
