@@ -348,3 +348,21 @@ def test_contact_feedback_run(tmp_path):
     sim.simulate_into(cfg, tmp_path, progress=False, check_invariants=True)
     df = lifecycle(tmp_path)
     assert len(df) == 2 * N_WHEELS and (df["mean_wear_mm"] > 0).all()
+
+
+def test_spectral_line_matches_the_refined_fit(calibrated):
+    # the fleet's cheap line estimate (padded FFT of Fτ at 6.25 kHz) against the damped-sine
+    # fit on the 12.5 kHz history of the same wheels (docs/performance.md: within 0.01 Hz)
+    from fleetwear.analysis.polygon_growth import WheelProfiles, wear_window
+    from fleetwear.engine.batch import WheelBatch
+    from fleetwear.engine.taichi_engine import TaichiEngine
+    from fleetwear.fleet.simulate import LINE_RECORD_EVERY, creep_force_line_hz
+    batch = WheelBatch.from_values(calibrated, speed_kmh=np.linspace(200, 320, 8))
+    engine, prof = TaichiEngine(calibrated), WheelProfiles.round(batch.diameter_m)
+    fine = wear_window(engine, calibrated, batch, prof, 20, record_every=4)
+    coarse = wear_window(engine, calibrated, batch, prof, 20, record_every=LINE_RECORD_EVERY)
+    ex = fine.self_excited()
+    assert ex.sum() >= 6
+    ref = creep_force_line_hz(calibrated, fine, ex, "refined")
+    cheap = creep_force_line_hz(calibrated, coarse, ex, "spectral")
+    assert np.nanmax(np.abs(cheap - ref)) < 0.01

@@ -69,11 +69,13 @@ def _run_dir(path, where: str) -> Path:
     return d
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
+def _atomic_replace(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
+    ``path`` (with the umask's permissions); on any error nothing is left behind."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        write(tmp)
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)
@@ -81,6 +83,10 @@ def _atomic_write_text(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    _atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def _field_lines(fc: dict) -> list[str]:
@@ -131,17 +137,7 @@ def cmd_report(args):
     out = run_dir / "report.html"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        fd, tmp = tempfile.mkstemp(prefix=".report.html.", suffix=".tmp", dir=run_dir)
-        os.close(fd)
-        try:
-            build_report(run_dir, out_path=tmp)
-            mask = os.umask(0)
-            os.umask(mask)
-            os.chmod(tmp, 0o666 & ~mask)
-            os.replace(tmp, out)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        _atomic_replace(out, lambda tmp: build_report(run_dir, out_path=tmp))
     _emit({"report": str(out)}, args.json, f"wrote {out}")
     return 0
 
