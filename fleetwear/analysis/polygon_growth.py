@@ -160,8 +160,11 @@ SPINUP_PERTURBATION_M = 1e-7  # the kick that starts the spin-up [m]
 
 def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revolutions,
                 contact_stiffness_n_per_m=0.0, spinup_s=SPINUP_S, perturbation_m=SPINUP_PERTURBATION_M,
-                record_every=4):
+                record_every=4, duration_s=None):
     """One measured window of ``revolutions`` turns after a spin-up, binned by wheel angle.
+
+    The window lasts ``revolutions`` turns of the slowest wheel of ``batch``, or ``duration_s``
+    [s] if given (so that a wheel's result does not depend on the other wheels of its batch).
 
     Returns the :class:`~fleetwear.engine.batch.WindowResult` of the measured window (with the
     creep-force history recorded every ``record_every`` steps, for the line frequency).
@@ -173,7 +176,11 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
     s = spin.state
     start = EngineState(s.x_m, s.v_m_s, s.z_m, s.force_n, s.t_s, np.zeros_like(s.theta_rad))
-    return engine.run(batch, start, window_duration_s(batch, revolutions, engine.dt_s), record_every=record_every,
+    if duration_s is None:
+        duration_s = window_duration_s(batch, revolutions, engine.dt_s)
+    else:
+        duration_s = float(np.ceil(duration_s / engine.dt_s - 1e-9) * engine.dt_s)
+    return engine.run(batch, start, duration_s, record_every=record_every,
                       record=("force",), angle_bins=min(FORCE_BINS, profiles.deviation_m.shape[1]),
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
 
