@@ -1,5 +1,6 @@
-"""Wear model (issue 4, in progress): per-pass wear, conservation, bin-visit averaging,
-the Table 1 field check and the simulate polygon outputs."""
+"""Wear model (issue 4): per-pass wear, conservation, bin-visit averaging, phase-aligned
+revolutions, convergence in the window and the mileage step, the Table 1 field check and the
+simulate polygon outputs."""
 import json
 
 import numpy as np
@@ -47,13 +48,64 @@ def test_uniform_force_gives_round_wheel(literal):
     assert np.all(h.order_amplitude_m[-1, :, 1:].max(axis=1) < 1e-12)
 
 
+NOISE_FLOOR_M = 0.01e-6  # -40 dB re 1 µm after 50,000 km (docs/wear.md)
+
+
 def test_outside_window_no_polygon_inside_dominant_orders(calibrated):
-    # Fig. 10: uniform wear at 27 and 342 km/h (below a 1 nm noise floor); 24, 21 at 252, 288 km/h
-    h = evolve(calibrated, np.array([27.0, 342.0, 252.0, 288.0]), diameter_m=0.92,
+    # Fig. 10: uniform wear at 27 and 342 km/h (no order in 10-40 above the noise floor);
+    # 24, 21, 20 at 252, 288, 308 km/h, at least 60 dB above it
+    h = evolve(calibrated, np.array([27.0, 342.0, 252.0, 288.0, 308.0]), diameter_m=0.92,
                distance_km=50_000, step_km=50_000, revolutions=20)
     order, amp = h.dominant((10, 40))
-    assert amp[0] < 1e-9 and amp[1] < 1e-9
-    assert list(order[2:]) == [24, 21] and np.all(amp[2:] > 1e-8)
+    assert amp[0] < NOISE_FLOOR_M and amp[1] < NOISE_FLOOR_M
+    assert list(order[2:]) == [24, 21, 20] and np.all(amp[2:] > 1000 * NOISE_FLOOR_M)
+
+
+def _dominant_after_50000km(params, revolutions, step_km, kc=0.0):
+    h = evolve(params, np.array([288.0, 300.0, 300.0]), diameter_m=np.array([0.92, 0.915, 0.83]),
+               distance_km=50_000, step_km=step_km, revolutions=revolutions, contact_stiffness_n_per_m=kc)
+    return h.dominant((10, 40))
+
+
+def test_polygon_converges_in_window_and_step(calibrated):
+    # issue 4: doubling R or halving the mileage step changes the dominant amplitude after
+    # 50,000 km by at most 5 % (the phase-aligned revolutions remove the window's sinc factor)
+    order, amp = _dominant_after_50000km(calibrated, 10, 10_000)
+    order_r, amp_r = _dominant_after_50000km(calibrated, 20, 10_000)
+    order_s, amp_s = _dominant_after_50000km(calibrated, 10, 5_000)
+    assert list(order) == [21, 20, 18] and list(order_r) == list(order) and list(order_s) == list(order)
+    np.testing.assert_allclose(amp_r, amp, rtol=0.05)
+    np.testing.assert_allclose(amp_s, amp, rtol=0.05)
+
+
+def test_phase_aligned_force_recovers_a_drifting_line():
+    # a synthetic line at f1 = 20.3 f2: every revolution's order-20 coefficient has the same
+    # magnitude; the plain mean over R revolutions keeps |sin(πδR)/(R sin πδ)| of it, the
+    # aligned estimate all of it, for any R
+    from types import SimpleNamespace
+
+    from fleetwear.analysis.polygon_growth import phase_aligned_force_n
+    kb, steps_per_rev = 64, 640
+    for revs in (4, 10):
+        theta = (np.arange(revs * steps_per_rev) + 0.5) * 2 * np.pi / steps_per_rev
+        force = 1000.0 + 50.0 * np.cos(20.3 * theta)
+        slot = np.minimum((theta // (2 * np.pi)).astype(int), revs)
+        k = (np.mod(theta, 2 * np.pi) * kb / (2 * np.pi)).astype(int)
+        sums = np.zeros((1, revs + 1, kb))
+        counts = np.zeros((1, revs + 1, kb), dtype=np.int64)
+        weight = kb / steps_per_rev
+        np.add.at(sums[0], (slot, k), force * weight)
+        np.add.at(counts[0], (slot, k), 1)
+        res = SimpleNamespace(force_angle_sum_by_revolution_n=sums, angle_bin_steps_by_revolution=counts,
+                              angle_bins=kb, steps=theta.size, revolutions=np.array([float(revs)]),
+                              mean_force_by_angle_n=lambda s=sums, c=counts: (s.sum(1) / (c.sum(1) * weight)))
+        aligned = np.abs(np.fft.rfft(phase_aligned_force_n(res)[0]))[20]
+        plain = np.abs(np.fft.rfft(res.mean_force_by_angle_n()[0]))[20]
+        one_rev = np.abs(np.fft.rfft(sums[0, 0] / (counts[0, 0] * weight)))[20]
+        # (within 2 %: the line's negative-frequency half leaks into order 20 with the opposite drift)
+        assert aligned == pytest.approx(one_rev, rel=0.02)
+        dirichlet = abs(np.sin(np.pi * 0.3 * revs) / (revs * np.sin(np.pi * 0.3)))
+        assert plain == pytest.approx(one_rev * dirichlet, rel=0.05, abs=1e-6 * one_rev)
 
 
 def test_validate_table1(capsys):

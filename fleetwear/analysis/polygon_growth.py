@@ -1,18 +1,21 @@
 """From dynamics windows to mileage: the wheel's out-of-round profile grows by wear.
 
 A dynamics window of R revolutions gives the creep force binned by the wheel-fixed angle θ,
-averaged over the R passes: the wear per revolution ``Δr(θ) = Kw F̄(θ) / (ρ b)`` (eq. 2 of
-Dong & Cao 2022). Inside the window a vibration whose phase drifts against the wheel
-(f1/f2 = N + δ, δ ≠ 0) spreads its wear round the wheel, so its order-N part shrinks like
-``|sin(π δ R) / (R sin(π δ))|``; a phase-locked one (δ ≈ 0) keeps it. A mileage step of
-``step_km`` multiplies the per-revolution pattern by the step's revolutions
-``1000 step_km / (π D)`` in the wheel-fixed frame.
+each of its first revolutions apart: the wear per revolution ``Δr(θ) = Kw F(θ) / (ρ b)``
+(eq. 2 of Dong & Cao 2022). A vibration at ``f1 = (N + δ) f2`` meets the wheel δ cycles later
+on every revolution. :func:`phase_aligned_force_n` measures that drift per order and turns
+the revolutions back onto the first before averaging them, so the per-revolution pattern is
+the wheel's wear in one revolution, whatever R (a plain average would keep only
+``|sin(π δ R)/(R sin(π δ))|`` of the order-N part, a function of the window, not of the
+wheel). A mileage step of ``step_km`` then removes that pattern ``1000 step_km / (π D)``
+times in the wheel-fixed frame: the vibration is taken to keep its phase against the wheel
+from one revolution and one step to the next (phase lock), which is how the field's
+polygons build up at ``round(f1/f2)``.
 
 Every step's window starts the same way: a spin-up from steady sliding (not counted), then
-the measured window from wheel angle θ = 0. The per-revolution pattern is therefore a
-function of the operating point and of the current profile alone, which makes the result
-independent of the mileage step (tested), and a wheel that keeps its operating point wears
-the same pattern into the same place: that is how phase lock builds up. See ``docs/wear.md``.
+the measured window from wheel angle θ = 0. Without contact feedback the pattern depends on
+the operating point alone, so the polygon grows linearly with mileage and the result does
+not depend on the mileage step or on R (tested). See ``docs/wear.md``.
 """
 from __future__ import annotations
 
@@ -88,6 +91,54 @@ def _bins_to_points(per_bin, n_points):
     return np.maximum(resample_periodic(np.fft.irfft(spec, n=kb, axis=-1), n_points), 0.0)
 
 
+def phase_aligned_force_n(result) -> np.ndarray:
+    """Creep force per revolution by wheel angle, with the drift between revolutions removed [N].
+
+    A line at ``f1 = (N + δ) f2`` meets the wheel δ cycles later every revolution: in revolution
+    k the order-m coefficient of the binned force is ``c_m e^(i 2π δ k)``. A plain average over
+    R revolutions keeps ``|sin(π δ R)/(R sin(π δ))|`` of it, a factor that depends on R, not on
+    the wheel. This estimator measures the phase advance per revolution of every order,
+    ``φ_m = arg Σ_k c_m^(k+1) conj(c_m^(k))``, turns each revolution back by ``k φ_m`` and
+    averages: ``ĉ_m = (1/M) Σ_k c_m^(k) e^(−i k φ_m)`` over the M complete revolutions kept
+    (``revolution_slots``), the phase of the first revolution. Content locked to the wheel
+    (eq. 15's ``nd f2`` load) has φ_m = 0 and is averaged as it is. The mean (order 0) is that
+    of the whole window. See ``docs/wear.md``.
+
+    Parameters
+    ----------
+    result : WindowResult
+        A window run with ``angle_bins = K`` from θ = 0; with ``revolution_slots`` it gives the
+        estimate above, without them (or with fewer than two complete revolutions) the plain
+        mean over the window (:meth:`WindowResult.mean_force_by_angle_n`).
+
+    Returns
+    -------
+    (n, K) force per bin [N]
+    """
+    plain = result.mean_force_by_angle_n()
+    sums = result.force_angle_sum_by_revolution_n
+    if sums is None:
+        return plain
+    counts = result.angle_bin_steps_by_revolution
+    n_slots = sums.shape[1] - 1                        # the last slot holds the later revolutions
+    kb = result.angle_bins
+    weight = (result.revolutions * kb / result.steps)[:, None, None]
+    slot = np.arange(n_slots)
+    complete = np.all(counts[:, :n_slots] > 0, axis=2) & \
+        (slot[None, :] + 1 <= result.revolutions[:, None] * (1 + 1e-12))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_rev = np.where(counts[:, :n_slots] > 0, sums[:, :n_slots] / (counts[:, :n_slots] * weight), 0.0)
+    c = np.fft.rfft(per_rev, axis=-1) * complete[:, :, None]
+    pairs = (complete[:, 1:] & complete[:, :-1])[:, :, None]
+    rho = np.sum(c[:, 1:] * np.conj(c[:, :-1]) * pairs, axis=1)            # (n, m)
+    phi = np.where(np.abs(rho) > 0, np.angle(rho), 0.0)
+    m = complete.sum(axis=1)
+    aligned = np.sum(c * np.exp(-1j * slot[None, :, None] * phi[:, None, :]), axis=1) / np.maximum(m, 1)[:, None]
+    aligned[:, 0] = np.fft.rfft(np.nan_to_num(plain), axis=-1)[:, 0]
+    out = np.fft.irfft(aligned, n=kb, axis=-1)
+    return np.where((m >= 2)[:, None], out, plain)
+
+
 def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
                       contact_stiffness_n_per_m=0.0, load_n=None) -> np.ndarray:
     """Remove the wear of ``step_km`` [km], scaled from the window ``result``; in place.
@@ -106,7 +157,7 @@ def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
     radius at every θ can only decrease (eq. 3).
     """
     per_rev = np.maximum(wear.wear_depth_per_pass(
-        result.mean_force_by_angle_n(), params.wear_coefficient_kg_per_n_m,
+        phase_aligned_force_n(result), params.wear_coefficient_kg_per_n_m,
         params.wear_density_kg_per_m3, params.wear_band_width_m), 0.0)
     k = profiles.deviation_m.shape[1]
     if per_rev.shape[1] != k:  # force bins → profile points (bin centres are offset by half a bin)
@@ -154,17 +205,22 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
+#: revolutions binned apart for the phase-aligned wear (their bins cost (S + 1) x 4 kB per wheel);
+#: 10 and 20 give the same dominant amplitude to 0.1 % (tests/test_wear.py, docs/wear.md)
+MAX_ALIGNED_REVOLUTIONS = 16
 SPINUP_S = 0.2  # from steady sliding + 0.1 µm to the limit cycle (~0.24 µm; growth 10-300 1/s) [s]
 SPINUP_PERTURBATION_M = 1e-7  # the kick that starts the spin-up [m]
 
 
 def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revolutions,
                 contact_stiffness_n_per_m=0.0, spinup_s=SPINUP_S, perturbation_m=SPINUP_PERTURBATION_M,
-                record_every=4, duration_s=None):
+                record_every=4, duration_s=None, aligned_revolutions=None):
     """One measured window of ``revolutions`` turns after a spin-up, binned by wheel angle.
 
     The window lasts ``revolutions`` turns of the slowest wheel of ``batch``, or ``duration_s``
     [s] if given (so that a wheel's result does not depend on the other wheels of its batch).
+    The first ``aligned_revolutions`` revolutions (default: ``ceil(revolutions)``, at most
+    :data:`MAX_ALIGNED_REVOLUTIONS`) are binned apart for :func:`phase_aligned_force_n`.
 
     Returns the :class:`~fleetwear.engine.batch.WindowResult` of the measured window (with the
     creep-force history recorded every ``record_every`` steps, for the line frequency).
@@ -182,6 +238,8 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
         duration_s = float(np.ceil(duration_s / engine.dt_s - 1e-9) * engine.dt_s)
     return engine.run(batch, start, duration_s, record_every=record_every,
                       record=("force",), angle_bins=min(FORCE_BINS, profiles.deviation_m.shape[1]),
+                      revolution_slots=min(int(np.ceil(revolutions)), MAX_ALIGNED_REVOLUTIONS)
+                      if aligned_revolutions is None else int(aligned_revolutions),
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
 
 

@@ -29,7 +29,8 @@ class EngineBase:
         self.dt_s = require_positive("dt_s", dt_s)
 
     def run(self, batch: WheelBatch, state: EngineState, duration_s, record_every=0, angle_bins=0,
-            record=RECORDABLE, radius_profile_m=None, contact_stiffness_n_per_m=None) -> WindowResult:
+            record=RECORDABLE, radius_profile_m=None, contact_stiffness_n_per_m=None,
+            revolution_slots=0) -> WindowResult:
         """Advance every wheel over one window of ``duration_s`` [s] (a whole number of steps).
 
         Parameters
@@ -44,6 +45,10 @@ class EngineBase:
             radius deviation δr(θ) [m] of each wheel on Kp equal bins of θ (bin centres, linear
             interpolation, periodic); with a contact stiffness k_c it adds ``k_c δr(θ)`` to Fz
         contact_stiffness_n_per_m : float, optional  k_c [N/m]; the preset's value if None
+        revolution_slots : int
+            S > 0 (with ``angle_bins``) also keeps the bins of each of the first S revolutions
+            apart (``WindowResult.force_angle_sum_by_revolution_n``; revolutions counted from the
+            start angle, the slot S collects all later ones)
 
         Returns
         -------
@@ -55,6 +60,7 @@ class EngineBase:
         n_steps = window_steps(duration_s, self.dt_s)
         record_every = int(require_nonnegative("record_every", record_every))
         angle_bins = int(require_nonnegative("angle_bins", angle_bins))
+        revolution_slots = int(require_nonnegative("revolution_slots", revolution_slots)) if angle_bins else 0
         rec = tuple(r for r in RECORDABLE if r in set(record)) if record_every else ()
         unknown = set(record) - set(RECORDABLE)
         if unknown:
@@ -76,7 +82,7 @@ class EngineBase:
                                  "span at least one step of the fastest wheel (or use a smaller dt_s)")
         i_half, i_q3 = quarter_steps(n_steps)
         raw = self._advance(coeffs, state, n_steps, i_half, i_q3, record_every, n_rec, rec,
-                            angle_bins, profile, kc)
+                            angle_bins, profile, kc, revolution_slots)
         t_end = state.t_s + n_steps * self.dt_s
         new_state = EngineState(raw["x"], raw["v"], raw["z"], raw["force"], t_end, raw["theta"])
         ext = raw["extremes"]  # (4, n): min/max of x over the third and the last quarter
@@ -95,10 +101,13 @@ class EngineBase:
                     setattr(res, attr, raw["history"][key])
         if angle_bins:
             res.angle_bins = angle_bins
-            res.force_angle_sum_n = raw["bins"]
-            res.angle_bin_steps = raw["bin_steps"]
+            res.force_angle_sum_n = raw["bins"].sum(axis=1)  # raw: (n, slots, K)
+            res.angle_bin_steps = raw["bin_steps"].sum(axis=1)
+            if revolution_slots:
+                res.force_angle_sum_by_revolution_n = raw["bins"]
+                res.angle_bin_steps_by_revolution = raw["bin_steps"]
         return res
 
     def _advance(self, coeffs, state, n_steps, i_half, i_q3, record_every, n_rec, record,
-                 angle_bins, profile, contact_stiffness):  # pragma: no cover - interface
+                 angle_bins, profile, contact_stiffness, revolution_slots=0):  # pragma: no cover - interface
         raise NotImplementedError

@@ -27,7 +27,7 @@ class NumpyEngine(EngineBase):
         super().__init__(params, dt_s)
 
     def _advance(self, c, state, n_steps, i_half, i_q3, record_every, n_rec, record,
-                 angle_bins, profile, contact_stiffness):
+                 angle_bins, profile, contact_stiffness, revolution_slots=0):
         n = c.n_wheels
         dt = c.dt_s
         p00, p01, p10, p11, g0, g1, h10, h11, hg = c.oscillator
@@ -60,8 +60,10 @@ class NumpyEngine(EngineBase):
             kp = profile.shape[1]
             kc_over_p0 = contact_stiffness / c.load_n
         if angle_bins:
-            bins = np.zeros((n, angle_bins))
-            bin_steps = np.zeros((n, angle_bins), dtype=np.int64)
+            n_slots = revolution_slots + 1 if revolution_slots else 1  # + the slot of later revolutions
+            bins = np.zeros((n, n_slots, angle_bins))
+            bin_steps = np.zeros((n, n_slots, angle_bins), dtype=np.int64)
+            rev = np.zeros(n, dtype=np.int64)
             bin_weight = dth * angle_bins / TWO_PI
         hist = {k: np.empty((n, n_rec)) for k in record}
         ext = np.empty((4, n))
@@ -147,10 +149,12 @@ class NumpyEngine(EngineBase):
             z.__iadd__(e)
             if angle_bins:
                 th = theta + half_dth
-                th[th >= TWO_PI] -= TWO_PI
+                wrapped = th >= TWO_PI
+                th[wrapped] -= TWO_PI
                 k = np.minimum((th * (angle_bins / TWO_PI)).astype(np.int64), angle_bins - 1)
-                bins[rows, k] += F * bin_weight
-                bin_steps[rows, k] += 1
+                slot = np.minimum(rev + wrapped, n_slots - 1)
+                bins[rows, slot, k] += F * bin_weight
+                bin_steps[rows, slot, k] += 1
             # 5. exact oscillator step under the constant force
             if track_slot >= 0:
                 xold[:] = x
@@ -172,6 +176,8 @@ class NumpyEngine(EngineBase):
                 cph = cn
             if use_theta:
                 theta.__iadd__(dth)
+                if angle_bins:
+                    np.add(rev, theta >= TWO_PI, out=rev)
                 np.subtract(theta, TWO_PI, out=theta, where=theta >= TWO_PI)
             if track_slot >= 0:
                 lo, hi = ext[track_slot], ext[track_slot + 1]

@@ -133,8 +133,8 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
                TH: ti.template(), CP: ti.template(), SP: ti.template(), P: ti.template(),
                LO: ti.template(), HI: ti.template(), AC: ti.template(), AN: ti.template(),
                KC: ti.template(), PK: ti.template(), PV: ti.template(), PN: ti.template(),
-               DR: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
-               bin_scale, nbins_m1,
+               DR: ti.template(), RV: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
+               bin_scale, nbins_m1, nslots_m1,
                track: ti.template(), dyn: ti.template(), angle: ti.template(), use_prof: ti.template()):
     xx = X[l]
     vv = V[l]
@@ -187,6 +187,10 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         # the vectorised loop has no global stores
         kbin = ti.floor(thm * bin_scale)
         kbin = ti.select(kbin > nbins_m1, nbins_m1, kbin)
+        # revolution slot of the mid-step angle (the last slot collects every later revolution)
+        revm = RV[l] + ti.select(TH[l] + 0.5 * P[_P_DTH, l] >= TWO_PI, 1.0, 0.0)
+        revm = ti.select(revm > nslots_m1, nslots_m1, revm)
+        kbin = kbin + (nbins_m1 + 1.0) * revm
         changed = kbin != KC[l]
         PK[l] = ti.select(changed, KC[l], PK[l])
         PV[l] = ti.select(changed, AC[l], PV[l])  # force sum of the visit
@@ -196,7 +200,10 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         KC[l] = kbin
     if ti.static(angle or use_prof):
         th = TH[l] + P[_P_DTH, l]
-        TH[l] = ti.select(th >= TWO_PI, th - TWO_PI, th)
+        wrap = th >= TWO_PI
+        TH[l] = ti.select(wrap, th - TWO_PI, th)
+        if ti.static(angle):
+            RV[l] = RV[l] + ti.select(wrap, 1.0, 0.0)
     if ti.static(track):
         # extremum of x inside the step (v linear over the step) when v changes sign
         cross = vv * vn < 0.0
@@ -213,10 +220,10 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
                  TH: ti.template(), CP: ti.template(), SP: ti.template(), P: ti.template(),
                  LO: ti.template(), HI: ti.template(), AC: ti.template(), AN: ti.template(),
                  KC: ti.template(), PK: ti.template(), PV: ti.template(), PN: ti.template(),
-                 DR: ti.template(),
+                 DR: ti.template(), RV: ti.template(),
                  hist: ti.template(), bins: ti.template(), prof: ti.template(), base,
                  rc, ri, fc, record_every, n_rec, flush_every,
-                 inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, prof_scale, kp,
+                 inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1, prof_scale, kp,
                  track: ti.template(), dyn: ti.template(), angle: ti.template(), use_prof: ti.template(),
                  rec: ti.template(), lanes: ti.template(), group: ti.template()):
     # Steps i0..i1 of one block, in runs of plain steps between events (a record, a flush of
@@ -245,8 +252,8 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
             for l0 in range(lanes // group):
                 for gg in ti.static(range(group)):
                     l = l0 + gg * (lanes // group)
-                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
-                               inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR, RV,
+                               inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
                                track, dyn, angle, use_prof)
         it += run
         if ti.static(angle):
@@ -284,16 +291,17 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
                     ext: ti.types.ndarray(dtype=ti.f64, ndim=2), hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
                     bins: ti.types.ndarray(dtype=ti.f64, ndim=2), prof: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     n_steps: ti.i32, i_half: ti.i32, i_q3: ti.i32, record_every: ti.i32, n_rec: ti.i32,
-                    flush_every: ti.i32, rep: ti.i32, inv_vs: ti.f64, phi: ti.f64, szdt: ti.f64, inv_sz: ti.f64, s0: ti.f64,
+                    flush_every: ti.i32, rep: ti.i32, kbins: ti.i32, inv_vs: ti.f64, phi: ti.f64, szdt: ti.f64, inv_sz: ti.f64, s0: ti.f64,
                     s1dt: ti.f64, s2: ti.f64, dt: ti.f64,
                     dyn: ti.template(), angle: ti.template(), use_prof: ti.template(), rec: ti.template(),
                     lanes: ti.template(), group: ti.template()):
     n_blocks = st.shape[1] // lanes
     inv_szdt = 1.0 / szdt
-    nbins = bins.shape[0] // 2  # rows: force sums, then step counts
+    half = bins.shape[0] // 2  # rows: force sums (kbins per revolution slot), then step counts
     kp = prof.shape[0]
-    bin_scale = nbins / TWO_PI
-    nbins_m1 = ti.cast(nbins - 1, ti.f64)
+    bin_scale = kbins / TWO_PI
+    nbins_m1 = ti.cast(kbins - 1, ti.f64)
+    nslots_m1 = ti.cast(ti.max(half // ti.max(kbins, 1), 1) - 1, ti.f64)
     prof_scale = kp / TWO_PI
     # Taichi gives each CPU thread at least 512 iterations of a loop with a run-time bound:
     # repeat each block index `rep` times so that the blocks spread over all threads.
@@ -317,6 +325,7 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             PV = ti.Vector.zero(ti.f64, lanes)
             PN = ti.Vector.zero(ti.f64, lanes)
             DR = ti.Vector.zero(ti.f64, lanes)
+            RV = ti.Vector.zero(ti.f64, lanes)
             for l in range(lanes):
                 X[l] = st[_S_X, base + l]
                 V[l] = st[_S_V, base + l]
@@ -333,39 +342,39 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             ri = 0
             fc = 0
             # three runs: no tracking, then min/max of x over the third and the last quarter
-            rc, ri, fc = _block_steps(0, i_half, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+            rc, ri, fc = _block_steps(0, i_half, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR, RV,
                                           hist, bins, prof,
                                           base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
-                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
                                           prof_scale, kp, False, dyn, angle, use_prof, rec, lanes, group)
             for l in range(lanes):
                 LO[l] = X[l]
                 HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_half, i_q3, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+            rc, ri, fc = _block_steps(i_half, i_q3, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR, RV,
                                           hist, bins, prof,
                                           base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
-                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
                                           prof_scale, kp, True, dyn, angle, use_prof, rec, lanes, group)
             for l in range(lanes):
                 ext[0, base + l] = LO[l]
                 ext[1, base + l] = HI[l]
                 LO[l] = X[l]
                 HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_q3, n_steps, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+            rc, ri, fc = _block_steps(i_q3, n_steps, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR, RV,
                                           hist, bins, prof,
                                           base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
-                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
+                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
                                           prof_scale, kp, True, dyn, angle, use_prof, rec, lanes, group)
             if ti.static(angle):
                 for l in range(lanes):
                     if PK[l] >= 0.0:
                         k = ti.cast(PK[l], ti.i32)
                         bins[k, base + l] = bins[k, base + l] + PV[l]
-                        bins[nbins + k, base + l] = bins[nbins + k, base + l] + PN[l]
+                        bins[half + k, base + l] = bins[half + k, base + l] + PN[l]
                     if KC[l] >= 0.0:
                         k = ti.cast(KC[l], ti.i32)
                         bins[k, base + l] = bins[k, base + l] + AC[l]
-                        bins[nbins + k, base + l] = bins[nbins + k, base + l] + AN[l]
+                        bins[half + k, base + l] = bins[half + k, base + l] + AN[l]
             for l in range(lanes):
                 ext[2, base + l] = LO[l]
                 ext[3, base + l] = HI[l]
@@ -412,7 +421,7 @@ class TaichiEngine(EngineBase):
         return np.pad(a, pad, mode="edge")
 
     def _advance(self, c, state, n_steps, i_half, i_q3, record_every, n_rec, record,
-                 angle_bins, profile, contact_stiffness):
+                 angle_bins, profile, contact_stiffness, revolution_slots=0):
         n = c.n_wheels
         L = self.lanes
         n_pad = -(-n // L) * L
@@ -436,7 +445,8 @@ class TaichiEngine(EngineBase):
         rec_bits = sum(_REC_BITS[k] for k in record)
         n_vars = bin(rec_bits).count("1")
         hist = np.empty((n_vars, n_pad, n_rec)) if rec_bits else np.zeros((1, 1, 1))
-        bins = np.zeros((2 * angle_bins, n_pad)) if angle_bins else np.zeros((2, 1))
+        n_slots = revolution_slots + 1 if revolution_slots else 1  # + the slot of later revolutions
+        bins = np.zeros((2 * angle_bins * n_slots, n_pad)) if angle_bins else np.zeros((2, 1))
         use_prof = profile is not None
         prof = self._pad(np.ascontiguousarray(profile.T), n_pad) if use_prof else np.zeros((1, 1))
         n_blocks = n_pad // L
@@ -449,7 +459,7 @@ class TaichiEngine(EngineBase):
             steps_per_bin = (TWO_PI / angle_bins) / max(float(np.max(c.angle_step_rad)), 1e-300)
             flush_every = int(max(1, min(1 << 20, math.floor(steps_per_bin) - 1)))
         _advance_kernel(wp, st, ext, hist, bins, prof, n_steps, i_half, i_q3, max(record_every, 1), n_rec,
-                        flush_every, rep, c.inv_stribeck_speed_s_per_m, c.stribeck_exponent, c.bristle_rate_dt_m_per_n,
+                        flush_every, rep, max(angle_bins, 1), c.inv_stribeck_speed_s_per_m, c.stribeck_exponent, c.bristle_rate_dt_m_per_n,
                         c.inv_bristle_stiffness_m_per_n, c.sigma0_n_per_m, c.sigma1_over_dt_n_per_m,
                         c.sigma2_n_s_per_m, c.dt_s, dyn, bool(angle_bins), use_prof, rec_bits, L,
                         self.interleave)
@@ -460,8 +470,9 @@ class TaichiEngine(EngineBase):
                "force": st[_S_F, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
                "history": {k: hist[_slot(rec_bits, _REC_BITS[k]), :n] for k in record}}
         if angle_bins:
-            out["bins"] = np.ascontiguousarray(bins[:angle_bins, :n].T)
-            out["bin_steps"] = np.rint(bins[angle_bins:, :n].T).astype(np.int64)
+            half = angle_bins * n_slots
+            out["bins"] = bins[:half, :n].T.reshape(n, n_slots, angle_bins)
+            out["bin_steps"] = np.rint(bins[half:, :n].T).astype(np.int64).reshape(n, n_slots, angle_bins)
         return out
 
     # -- checks -------------------------------------------------------------------------
