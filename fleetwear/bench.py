@@ -15,7 +15,8 @@ Prints ONE JSON object::
      "dynamics": [{"wheels": N, "engine": "taichi"|"numpy"|"scipy",
                    "wheel_seconds_per_second": X, "max_rel_error": E}, ...],
      "ratios": {"taichi_over_numpy_4096": R1, "taichi_over_scipy": R2},
-     "wear": {"wheels": 4096, "angle_bins": 256, "wheel_seconds_per_second": X, "slowdown": S},
+     "wear": {"wheels": 4096, "angle_bins": 256, "revolution_slots": 16, "window_s": T,
+              "wheel_seconds_per_second": X, "slowdown": S},
      "settings": {...}}
 """
 from __future__ import annotations
@@ -37,7 +38,8 @@ ACCURACY_SPEEDS_KMH = (60.0, 150.0, 240.0, 330.0)
 
 
 #: angle bins of the wear benchmark: the creep-force bins the wear model uses
-#: (``analysis.polygon_growth.FORCE_BINS``; the profile itself has 512 points)
+#: (``analysis.polygon_growth.FORCE_BINS``; the profile itself has 512 points), each of the
+#: first ``MAX_ALIGNED_REVOLUTIONS`` revolutions apart, as ``wear_window`` runs them
 WEAR_BINS = 256
 WEAR_WINDOWS = 5
 
@@ -144,14 +146,16 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     # wear accumulation: a window with and without the creep force binned by wheel angle; the
     # window is WEAR_WINDOWS x longer (fleet windows are ~0.7 s: the bins' allocation and copy
     # per call must not dominate as they would in a 0.02 s window)
+    from .analysis.polygon_growth import MAX_ALIGNED_REVOLUTIONS as slots
     batch, state = _fleet(p, ref_n)
-    tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS)
+    tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS, revolution_slots=slots)
     wear_s = WEAR_WINDOWS * duration_s
     plain = binned = np.inf
     for _ in range(repeats):
         plain = min(plain, _best_wall(lambda: tengine.run(batch, state, wear_s), 1))
-        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, wear_s, angle_bins=WEAR_BINS), 1))
-    wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS, "window_s": _rounded(wear_s),
+        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, wear_s, angle_bins=WEAR_BINS,
+                                                            revolution_slots=slots), 1))
+    wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS, "revolution_slots": slots, "window_s": _rounded(wear_s),
             "wheel_seconds_per_second": _rounded(ref_n * wear_s / binned),
             "slowdown": _rounded(binned / plain - 1.0, 3)}
     say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins: slowdown {wear['slowdown']:.1%}")

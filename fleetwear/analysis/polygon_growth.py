@@ -119,13 +119,21 @@ def phase_aligned_force_n(result) -> np.ndarray:
     sums = result.force_angle_sum_by_revolution_n
     if sums is None:
         return plain
-    counts = result.angle_bin_steps_by_revolution
+    out = plain.copy()
+    for lo in range(0, plain.shape[0], ALIGN_CHUNK_WHEELS):
+        sl = slice(lo, lo + ALIGN_CHUNK_WHEELS)
+        out[sl] = _aligned_chunk(plain[sl], sums[sl], result.angle_bin_steps_by_revolution[sl],
+                                 result.revolutions[sl], result.steps)
+    return out
+
+
+def _aligned_chunk(plain, sums, counts, revolutions, steps):
     n_slots = sums.shape[1] - 1                        # the last slot holds the later revolutions
-    kb = result.angle_bins
-    weight = (result.revolutions * kb / result.steps)[:, None, None]
+    kb = sums.shape[2]
+    weight = (revolutions * kb / steps)[:, None, None]
     slot = np.arange(n_slots)
     complete = np.all(counts[:, :n_slots] > 0, axis=2) & \
-        (slot[None, :] + 1 <= result.revolutions[:, None] * (1 + 1e-12))
+        (slot[None, :] + 1 <= revolutions[:, None] * (1 + 1e-12))
     with np.errstate(divide="ignore", invalid="ignore"):
         per_rev = np.where(counts[:, :n_slots] > 0, sums[:, :n_slots] / (counts[:, :n_slots] * weight), 0.0)
     c = np.fft.rfft(per_rev, axis=-1) * complete[:, :, None]
@@ -135,8 +143,7 @@ def phase_aligned_force_n(result) -> np.ndarray:
     m = complete.sum(axis=1)
     aligned = np.sum(c * np.exp(-1j * slot[None, :, None] * phi[:, None, :]), axis=1) / np.maximum(m, 1)[:, None]
     aligned[:, 0] = np.fft.rfft(np.nan_to_num(plain), axis=-1)[:, 0]
-    out = np.fft.irfft(aligned, n=kb, axis=-1)
-    return np.where((m >= 2)[:, None], out, plain)
+    return np.where((m >= 2)[:, None], np.fft.irfft(aligned, n=kb, axis=-1), plain)
 
 
 def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
@@ -205,9 +212,10 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
-#: revolutions binned apart for the phase-aligned wear (their bins cost (S + 1) x 4 kB per wheel);
-#: 10 and 20 give the same dominant amplitude to 0.1 % (tests/test_wear.py, docs/wear.md)
-MAX_ALIGNED_REVOLUTIONS = 16
+#: revolutions binned apart for the phase-aligned wear (the kernel's bins cost (S + 1) x 4 kB per
+#: wheel); 4, 5 and 8 give the same dominant amplitude within 0.2 % (tests/test_wear.py, docs/wear.md)
+MAX_ALIGNED_REVOLUTIONS = 8
+ALIGN_CHUNK_WHEELS = 512  # wheels per chunk of phase_aligned_force_n (bounds its FFT temporaries)
 SPINUP_S = 0.2  # from steady sliding + 0.1 µm to the limit cycle (~0.24 µm; growth 10-300 1/s) [s]
 SPINUP_PERTURBATION_M = 1e-7  # the kick that starts the spin-up [m]
 
