@@ -15,8 +15,8 @@ Prints ONE JSON object::
      "dynamics": [{"wheels": N, "engine": "taichi"|"numpy"|"scipy",
                    "wheel_seconds_per_second": X, "max_rel_error": E}, ...],
      "ratios": {"taichi_over_numpy_4096": R1, "taichi_over_scipy": R2},
-     "wear": {"wheels": 4096, "angle_bins": 256, "revolution_slots": 16, "window_s": T,
-              "wheel_seconds_per_second": X, "slowdown": S},
+     "wear": {"wheels": 4096, "angle_bins": 256, "revolution_slots": 2, "window_s": T,
+              "wheel_seconds_per_second": X, "slowdown": S, "slowdown_cpu": C},
      "settings": {...}}
 """
 from __future__ import annotations
@@ -41,7 +41,10 @@ ACCURACY_SPEEDS_KMH = (60.0, 150.0, 240.0, 330.0)
 #: (``analysis.polygon_growth.FORCE_BINS``; the profile itself has 512 points), each of the
 #: first ``MAX_ALIGNED_REVOLUTIONS`` revolutions apart, as ``wear_window`` runs them
 WEAR_BINS = 256
-WEAR_WINDOWS = 5
+#: window of the wear benchmark [s]: a fleet window is R = 20 revolutions of the slowest wheel
+#: (0.69 s at 300 km/h, 920 mm); the per-window costs (the bins' buffer, the phase-aligned mean)
+#: are weighed against a window of that order, not against the 0.02 s dynamics window
+WEAR_WINDOW_S = 0.5
 
 
 def _fleet(params, n):
@@ -59,6 +62,16 @@ def _best_wall(fn, repeats):
     return best
 
 
+def _best_wall_and_cpu(fn, repeats):
+    """(best wall time, best CPU time of this process, all threads) over ``repeats`` calls [s]."""
+    wall = cpu = np.inf
+    for _ in range(max(1, repeats)):
+        t, c = time.perf_counter(), time.process_time()
+        fn()
+        wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+    return wall, cpu
+
+
 def _rounded(x, digits=4):
     return float(f"{x:.{digits}g}")
 
@@ -66,7 +79,7 @@ def _rounded(x, digits=4):
 def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRESET, dt_s=DEFAULT_DT_S,
                   repeats=5, numpy_repeats=5, radau_wheels=2, radau_duration_s=0.01,
                   accuracy_speeds_kmh=ACCURACY_SPEEDS_KMH, accuracy_duration_s=0.06, threads=None,
-                  lanes=16, interleave=4, log=None) -> dict:
+                  lanes=16, interleave=4, log=None, wear_window_s=WEAR_WINDOW_S) -> dict:
     """Time the Taichi, NumPy and SciPy-Radau engines; returns the dict that :func:`main` prints.
 
     Parameters
@@ -143,22 +156,22 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
                  "wheel_seconds_per_second": _rounded(rates["scipy"]), "max_rel_error": 0.0})
 
     ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
-    # wear accumulation: a window with and without the creep force binned by wheel angle; the
-    # window is WEAR_WINDOWS x longer (fleet windows are ~0.7 s: the bins' allocation and copy
-    # per call must not dominate as they would in a 0.02 s window)
+    # wear accumulation: a fleet-like window with and without the creep force binned by wheel angle
     from .analysis.polygon_growth import MAX_ALIGNED_REVOLUTIONS as slots
     batch, state = _fleet(p, ref_n)
     tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS, revolution_slots=slots)
-    wear_s = WEAR_WINDOWS * duration_s
-    plain = binned = np.inf
-    for _ in range(repeats):
-        plain = min(plain, _best_wall(lambda: tengine.run(batch, state, wear_s), 1))
-        binned = min(binned, _best_wall(lambda: tengine.run(batch, state, wear_s, angle_bins=WEAR_BINS,
-                                                            revolution_slots=slots), 1))
+    wear_s = float(wear_window_s)
+    plain = binned = (np.inf, np.inf)
+    for _ in range(max(2, repeats // 2)):  # windows 25x the dynamics one: fewer repeats
+        plain = np.minimum(plain, _best_wall_and_cpu(lambda: tengine.run(batch, state, wear_s), 1))
+        binned = np.minimum(binned, _best_wall_and_cpu(lambda: tengine.run(
+            batch, state, wear_s, angle_bins=WEAR_BINS, revolution_slots=slots), 1))
     wear = {"wheels": int(ref_n), "angle_bins": WEAR_BINS, "revolution_slots": slots, "window_s": _rounded(wear_s),
-            "wheel_seconds_per_second": _rounded(ref_n * wear_s / binned),
-            "slowdown": _rounded(binned / plain - 1.0, 3)}
-    say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins: slowdown {wear['slowdown']:.1%}")
+            "wheel_seconds_per_second": _rounded(ref_n * wear_s / binned[0]),
+            "slowdown": _rounded(binned[0] / plain[0] - 1.0, 3),
+            "slowdown_cpu": _rounded(binned[1] / plain[1] - 1.0, 3)}
+    say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins, {slots} revolution slots: slowdown "
+        f"{wear['slowdown']:.1%} wall, {wear['slowdown_cpu']:.1%} CPU")
     ratios = {
         f"taichi_over_numpy_{ref_n}": _rounded(rates[("taichi", ref_n)] / rates[("numpy", ref_n)]),
         "taichi_over_scipy": _rounded(rates[("taichi", ref_n)] / rates["scipy"]),
@@ -182,7 +195,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
 
 #: ``--quick``: a smoke test of the whole benchmark in well under a minute.
 QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, radau_duration_s=0.002,
-             accuracy_duration_s=0.02)
+             accuracy_duration_s=0.02, wear_window_s=0.025)
 
 
 def main(argv=None, quick=False, stdout=None) -> int:

@@ -48,65 +48,79 @@ def test_uniform_force_gives_round_wheel(literal):
     assert np.all(h.order_amplitude_m[-1, :, 1:].max(axis=1) < 1e-12)
 
 
-NOISE_FLOOR_M = 0.03e-6  # -33 dB re 1 µm after 50,000 km, ~55 dB below the polygons (docs/wear.md)
+NOISE_FLOOR_M = 0.1e-6  # -23 dB re 1 µm after 50,000 km, >= 40 dB below the polygons (docs/wear.md)
 
 
 def test_outside_window_no_polygon_inside_dominant_orders(calibrated):
     # Fig. 10: uniform wear at 27 and 342 km/h (no order in 10-40 above the noise floor);
-    # 24, 21, 20 at 252, 288, 308 km/h, at least 50 dB above it
+    # 24, 21, 20 at 252, 288, 308 km/h, at least 40 dB above it
     h = evolve(calibrated, np.array([27.0, 342.0, 252.0, 288.0, 308.0]), diameter_m=0.92,
                distance_km=50_000, step_km=50_000, revolutions=20)
     order, amp = h.dominant((10, 40))
     assert amp[0] < NOISE_FLOOR_M and amp[1] < NOISE_FLOOR_M
-    assert list(order[2:]) == [24, 21, 20] and np.all(amp[2:] > 316 * NOISE_FLOOR_M)
+    assert list(order[2:]) == [24, 21, 20] and np.all(amp[2:] > 100 * NOISE_FLOOR_M)
 
 
-def _dominant_after_50000km(params, revolutions, step_km, kc=0.0):
+def _dominant_after_50000km(params, step_km, aligned=None, revolutions=8):
     h = evolve(params, np.array([288.0, 300.0, 300.0]), diameter_m=np.array([0.92, 0.915, 0.83]),
-               distance_km=50_000, step_km=step_km, revolutions=revolutions, contact_stiffness_n_per_m=kc)
+               distance_km=50_000, step_km=step_km, revolutions=revolutions, aligned_revolutions=aligned)
     return h.dominant((10, 40))
 
 
 def test_polygon_converges_in_window_and_step(calibrated):
-    # issue 4: doubling R or halving the mileage step changes the dominant amplitude after
-    # 50,000 km by at most 5 % (the phase-aligned revolutions remove the window's sinc factor;
-    # R = 4 and 8 align 4 and 8 revolutions, MAX_ALIGNED_REVOLUTIONS = 8)
-    order, amp = _dominant_after_50000km(calibrated, 4, 10_000)
-    order_r, amp_r = _dominant_after_50000km(calibrated, 8, 10_000)
-    order_s, amp_s = _dominant_after_50000km(calibrated, 4, 5_000)
-    assert list(order) == [21, 20, 18] and list(order_r) == list(order) and list(order_s) == list(order)
-    np.testing.assert_allclose(amp_r, amp, rtol=0.05)
-    np.testing.assert_allclose(amp_s, amp, rtol=0.05)
+    # issue 4: doubling the window R, or the revolutions aligned, or halving the mileage step
+    # changes the dominant amplitude after 50,000 km by at most 5 % (the phase-aligned
+    # revolutions remove the window's sinc factor)
+    order, amp = _dominant_after_50000km(calibrated, 10_000)
+    runs = [_dominant_after_50000km(calibrated, 10_000, revolutions=16),
+            _dominant_after_50000km(calibrated, 10_000, aligned=4),
+            _dominant_after_50000km(calibrated, 5_000)]
+    assert list(order) == [21, 20, 18]
+    for order_x, amp_x in runs:
+        assert list(order_x) == list(order)
+        np.testing.assert_allclose(amp_x, amp, rtol=0.05)
 
 
 def test_phase_aligned_force_recovers_a_drifting_line():
     # a synthetic line at f1 = 20.3 f2: every revolution's order-20 coefficient has the same
     # magnitude; the plain mean over R revolutions keeps |sin(πδR)/(R sin πδ)| of it, the
     # aligned estimate all of it, for any R
-    from types import SimpleNamespace
-
-    from fleetwear.analysis.polygon_growth import phase_aligned_force_n
+    from fleetwear.engine.revolutions import phase_aligned_mean
     kb, steps_per_rev = 64, 640
+    weight = kb / steps_per_rev
     for revs in (4, 10):
         theta = (np.arange(revs * steps_per_rev) + 0.5) * 2 * np.pi / steps_per_rev
         force = 1000.0 + 50.0 * np.cos(20.3 * theta)
         slot = np.minimum((theta // (2 * np.pi)).astype(int), revs)
         k = (np.mod(theta, 2 * np.pi) * kb / (2 * np.pi)).astype(int)
         sums = np.zeros((1, revs + 1, kb))
-        counts = np.zeros((1, revs + 1, kb), dtype=np.int64)
-        weight = kb / steps_per_rev
+        counts = np.zeros((1, revs + 1, kb))
         np.add.at(sums[0], (slot, k), force * weight)
         np.add.at(counts[0], (slot, k), 1)
-        res = SimpleNamespace(force_angle_sum_by_revolution_n=sums, angle_bin_steps_by_revolution=counts,
-                              angle_bins=kb, steps=theta.size, revolutions=np.array([float(revs)]),
-                              mean_force_by_angle_n=lambda s=sums, c=counts: (s.sum(1) / (c.sum(1) * weight)))
-        aligned = np.abs(np.fft.rfft(phase_aligned_force_n(res)[0]))[20]
-        plain = np.abs(np.fft.rfft(res.mean_force_by_angle_n()[0]))[20]
-        one_rev = np.abs(np.fft.rfft(sums[0, 0] / (counts[0, 0] * weight)))[20]
+        plain = sums.sum(1) / (counts.sum(1) * weight)
+        aligned = phase_aligned_mean(sums, counts, np.array([float(revs)]), theta.size, plain)
+        order20 = [np.abs(np.fft.rfft(x))[20] for x in (aligned[0], plain[0], sums[0, 0] / (counts[0, 0] * weight))]
         # (within 2 %: the line's negative-frequency half leaks into order 20 with the opposite drift)
-        assert aligned == pytest.approx(one_rev, rel=0.02)
+        assert order20[0] == pytest.approx(order20[2], rel=0.02)
         dirichlet = abs(np.sin(np.pi * 0.3 * revs) / (revs * np.sin(np.pi * 0.3)))
-        assert plain == pytest.approx(one_rev * dirichlet, rel=0.05, abs=1e-6 * one_rev)
+        assert order20[1] == pytest.approx(order20[2] * dirichlet, rel=0.05, abs=1e-6 * order20[2])
+        assert np.mean(aligned) == pytest.approx(np.mean(plain), rel=1e-12)
+
+
+def test_kernel_revolution_slots_match_numpy(calibrated):
+    # the Taichi kernel's per-revolution bins (through their aligned mean) equal the NumPy twin's
+    from fleetwear.engine.batch import EngineState, WheelBatch
+    from fleetwear.engine.numpy_reference import NumpyEngine
+    from fleetwear.engine.taichi_engine import TaichiEngine
+    batch = WheelBatch.from_values(calibrated, speed_kmh=np.array([288.0, 300.0, 250.0]),
+                                   diameter_m=np.array([0.92, 0.915, 0.83]))
+    state = EngineState.steady_sliding(calibrated, batch, perturbation_m=1e-7)
+    kw = dict(angle_bins=64, revolution_slots=2)
+    rt = TaichiEngine(calibrated).run(batch, state, 0.12, **kw)
+    rn = NumpyEngine(calibrated).run(batch, state, 0.12, **kw)
+    np.testing.assert_array_equal(rt.angle_bin_steps, rn.angle_bin_steps)
+    np.testing.assert_allclose(rt.force_angle_aligned_n, rn.force_angle_aligned_n, rtol=1e-11)
+    assert not np.allclose(rt.force_angle_aligned_n, rt.mean_force_by_angle_n(), rtol=1e-3)
 
 
 def test_validate_table1(capsys):

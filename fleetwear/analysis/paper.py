@@ -111,12 +111,10 @@ def reproduce(params, out_dir, only=None, wear_options=None) -> dict:
 
 
 def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0,
-            contact_stiffness_n_per_m=0.0):
-    """Circumferential wear shapes (Fig. 10b-i), Table 1 wheels and Fig. 8c, without contact
-    feedback: the dominant order (band 10-40) and its level after ``distance_km``.
-
-    Work in progress (issue 4): the result depends on the window length R for wheels whose
-    f1/f2 is not a whole number; see docs/wear.md.
+            contact_stiffness_n_per_m=0.0, aligned_revolutions=None):
+    """Circumferential wear shapes (Fig. 10b-i) and the Table 1 wheels, by default without
+    contact feedback: the dominant order (band 10-40) and its level after ``distance_km``
+    (``docs/wear.md``: the convergence in R, the aligned revolutions and the step).
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -129,7 +127,8 @@ def fig10bi(params, out, distance_km=50_000.0, step_km=5_000.0, revolutions=20.0
     speeds = np.array([c[0] for c in cases], dtype=float)
     diam = np.array([c[1] for c in cases], dtype=float) / 1e3
     hist = evolve(params, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km,
-                  revolutions=revolutions, contact_stiffness_n_per_m=contact_stiffness_n_per_m)
+                  revolutions=revolutions, contact_stiffness_n_per_m=contact_stiffness_n_per_m,
+                  aligned_revolutions=aligned_revolutions)
     order, amp = hist.dominant((10, 40))
     rows = []
     fig, axes = plt.subplots(3, 5, figsize=(30, 22), subplot_kw={"projection": "polar"})

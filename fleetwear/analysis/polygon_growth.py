@@ -3,7 +3,7 @@
 A dynamics window of R revolutions gives the creep force binned by the wheel-fixed angle θ,
 each of its first revolutions apart: the wear per revolution ``Δr(θ) = Kw F(θ) / (ρ b)``
 (eq. 2 of Dong & Cao 2022). A vibration at ``f1 = (N + δ) f2`` meets the wheel δ cycles later
-on every revolution. :func:`phase_aligned_force_n` measures that drift per order and turns
+on every revolution. :func:`fleetwear.engine.revolutions.phase_aligned_mean` measures that drift per order and turns
 the revolutions back onto the first before averaging them, so the per-revolution pattern is
 the wheel's wear in one revolution, whatever R (a plain average would keep only
 ``|sin(π δ R)/(R sin(π δ))|`` of the order-N part, a function of the window, not of the
@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.batch import EngineState, WheelBatch
+from ..errors import UserInputError
 from ..physics import polygon, wear, wheel
 
 N_BINS = 512  # profile resolution: 512 points round the wheel, 5.6 mm at 920 mm (docs/wear.md)
@@ -91,61 +92,6 @@ def _bins_to_points(per_bin, n_points):
     return np.maximum(resample_periodic(np.fft.irfft(spec, n=kb, axis=-1), n_points), 0.0)
 
 
-def phase_aligned_force_n(result) -> np.ndarray:
-    """Creep force per revolution by wheel angle, with the drift between revolutions removed [N].
-
-    A line at ``f1 = (N + δ) f2`` meets the wheel δ cycles later every revolution: in revolution
-    k the order-m coefficient of the binned force is ``c_m e^(i 2π δ k)``. A plain average over
-    R revolutions keeps ``|sin(π δ R)/(R sin(π δ))|`` of it, a factor that depends on R, not on
-    the wheel. This estimator measures the phase advance per revolution of every order,
-    ``φ_m = arg Σ_k c_m^(k+1) conj(c_m^(k))``, turns each revolution back by ``k φ_m`` and
-    averages: ``ĉ_m = (1/M) Σ_k c_m^(k) e^(−i k φ_m)`` over the M complete revolutions kept
-    (``revolution_slots``), the phase of the first revolution. Content locked to the wheel
-    (eq. 15's ``nd f2`` load) has φ_m = 0 and is averaged as it is. The mean (order 0) is that
-    of the whole window. See ``docs/wear.md``.
-
-    Parameters
-    ----------
-    result : WindowResult
-        A window run with ``angle_bins = K`` from θ = 0; with ``revolution_slots`` it gives the
-        estimate above, without them (or with fewer than two complete revolutions) the plain
-        mean over the window (:meth:`WindowResult.mean_force_by_angle_n`).
-
-    Returns
-    -------
-    (n, K) force per bin [N]
-    """
-    plain = result.mean_force_by_angle_n()
-    sums = result.force_angle_sum_by_revolution_n
-    if sums is None:
-        return plain
-    out = plain.copy()
-    for lo in range(0, plain.shape[0], ALIGN_CHUNK_WHEELS):
-        sl = slice(lo, lo + ALIGN_CHUNK_WHEELS)
-        out[sl] = _aligned_chunk(plain[sl], sums[sl], result.angle_bin_steps_by_revolution[sl],
-                                 result.revolutions[sl], result.steps)
-    return out
-
-
-def _aligned_chunk(plain, sums, counts, revolutions, steps):
-    n_slots = sums.shape[1] - 1                        # the last slot holds the later revolutions
-    kb = sums.shape[2]
-    weight = (revolutions * kb / steps)[:, None, None]
-    slot = np.arange(n_slots)
-    complete = np.all(counts[:, :n_slots] > 0, axis=2) & \
-        (slot[None, :] + 1 <= revolutions[:, None] * (1 + 1e-12))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per_rev = np.where(counts[:, :n_slots] > 0, sums[:, :n_slots] / (counts[:, :n_slots] * weight), 0.0)
-    c = np.fft.rfft(per_rev, axis=-1) * complete[:, :, None]
-    pairs = (complete[:, 1:] & complete[:, :-1])[:, :, None]
-    rho = np.sum(c[:, 1:] * np.conj(c[:, :-1]) * pairs, axis=1)            # (n, m)
-    phi = np.where(np.abs(rho) > 0, np.angle(rho), 0.0)
-    m = complete.sum(axis=1)
-    aligned = np.sum(c * np.exp(-1j * slot[None, :, None] * phi[:, None, :]), axis=1) / np.maximum(m, 1)[:, None]
-    aligned[:, 0] = np.fft.rfft(np.nan_to_num(plain), axis=-1)[:, 0]
-    return np.where((m >= 2)[:, None], np.fft.irfft(aligned, n=kb, axis=-1), plain)
-
-
 def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
                       contact_stiffness_n_per_m=0.0, load_n=None) -> np.ndarray:
     """Remove the wear of ``step_km`` [km], scaled from the window ``result``; in place.
@@ -163,8 +109,10 @@ def apply_window_wear(params, profiles: WheelProfiles, result, step_km,
     Returns the mean radial wear of the step per wheel [m]. Wear never adds material: the
     radius at every θ can only decrease (eq. 3).
     """
+    force = result.force_angle_aligned_n if result.force_angle_aligned_n is not None \
+        else result.mean_force_by_angle_n()
     per_rev = np.maximum(wear.wear_depth_per_pass(
-        phase_aligned_force_n(result), params.wear_coefficient_kg_per_n_m,
+        force, params.wear_coefficient_kg_per_n_m,
         params.wear_density_kg_per_m3, params.wear_band_width_m), 0.0)
     k = profiles.deviation_m.shape[1]
     if per_rev.shape[1] != k:  # force bins → profile points (bin centres are offset by half a bin)
@@ -212,10 +160,10 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
-#: revolutions binned apart for the phase-aligned wear (the kernel's bins cost (S + 1) x 4 kB per
-#: wheel); 4, 5 and 8 give the same dominant amplitude within 0.2 % (tests/test_wear.py, docs/wear.md)
-MAX_ALIGNED_REVOLUTIONS = 8
-ALIGN_CHUNK_WHEELS = 512  # wheels per chunk of phase_aligned_force_n (bounds its FFT temporaries)
+#: revolutions binned apart for the phase-aligned wear, by default: each costs 4 kB of bins per
+#: wheel, kernel time and an FFT; 2, 4 and 8 give the same dominant amplitudes within 0.5 %
+#: (docs/wear.md), and 2 keeps the binning within the 25 % of the dynamics (docs/performance.md)
+MAX_ALIGNED_REVOLUTIONS = 2
 SPINUP_S = 0.2  # from steady sliding + 0.1 µm to the limit cycle (~0.24 µm; growth 10-300 1/s) [s]
 SPINUP_PERTURBATION_M = 1e-7  # the kick that starts the spin-up [m]
 
@@ -228,7 +176,8 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
     The window lasts ``revolutions`` turns of the slowest wheel of ``batch``, or ``duration_s``
     [s] if given (so that a wheel's result does not depend on the other wheels of its batch).
     The first ``aligned_revolutions`` revolutions (default: ``ceil(revolutions)``, at most
-    :data:`MAX_ALIGNED_REVOLUTIONS`) are binned apart for :func:`phase_aligned_force_n`.
+    :data:`MAX_ALIGNED_REVOLUTIONS`) are binned apart and phase-aligned
+    (``WindowResult.force_angle_aligned_n``, :mod:`fleetwear.engine.revolutions`).
 
     Returns the :class:`~fleetwear.engine.batch.WindowResult` of the measured window (with the
     creep-force history recorded every ``record_every`` steps, for the line frequency).
@@ -240,6 +189,8 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
                       radius_profile_m=prof, contact_stiffness_n_per_m=kc)
     s = spin.state
     start = EngineState(s.x_m, s.v_m_s, s.z_m, s.force_n, s.t_s, np.zeros_like(s.theta_rad))
+    if aligned_revolutions is not None and int(aligned_revolutions) < 2:
+        raise UserInputError("aligned_revolutions", aligned_revolutions, "a whole number >= 2")
     if duration_s is None:
         duration_s = window_duration_s(batch, revolutions, engine.dt_s)
     else:
@@ -253,7 +204,8 @@ def wear_window(engine, params, batch: WheelBatch, profiles: WheelProfiles, revo
 
 def evolve(params, speed_kmh, diameter_m=None, distance_km=50_000.0, step_km=5_000.0,
            revolutions=20.0, load_n=None, damping_ratio=None, kd=None, nd=None,
-           contact_stiffness_n_per_m=None, n_bins=N_BINS, engine=None, profiles=None) -> GrowthHistory:
+           contact_stiffness_n_per_m=None, n_bins=N_BINS, engine=None, profiles=None,
+           aligned_revolutions=None) -> GrowthHistory:
     """Grow the polygons of wheels run at fixed operating points over ``distance_km``.
 
     Each of the ``distance_km / step_km`` steps runs :func:`wear_window` and removes its wear
@@ -275,7 +227,8 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=50_000.0, step_km=5_0
     res = None
     for k in range(n_steps):
         if res is None or kc > 0:  # without feedback every window is the same: run it once
-            res = wear_window(engine, params, batch, profiles, revolutions, kc)
+            res = wear_window(engine, params, batch, profiles, revolutions, kc,
+                              aligned_revolutions=aligned_revolutions)
             line = self_excited_line_hz(res, 0.5 * params.natural_frequency_hz)
         hist["wear"].append(apply_window_wear(params, profiles, res, step_km,
                                                contact_stiffness_n_per_m=kc, load_n=batch.load_n))

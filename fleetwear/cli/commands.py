@@ -301,6 +301,10 @@ def cmd_paper(args):
     wear_options = {"revolutions": require_positive("--revolutions", args.revolutions),
                     "step_km": require_positive("--step-km", args.step_km),
                     "contact_stiffness_n_per_m": require_nonnegative("--contact-stiffness", args.contact_stiffness)}
+    if args.aligned_revolutions is not None:
+        if args.aligned_revolutions < 2:
+            raise UserInputError("--aligned-revolutions", args.aligned_revolutions, "a whole number >= 2")
+        wear_options["aligned_revolutions"] = args.aligned_revolutions
     found = paper.reproduce(params, args.out, only, wear_options=wear_options)
     emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
          f"wrote {', '.join(found)} into {args.out}")

@@ -122,6 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--revolutions", type=float, default=20.0, help="fig10bi: window R [revolutions]")
     p.add_argument("--step-km", type=float, default=5000.0, help="fig10bi: mileage step [km]")
     p.add_argument("--contact-stiffness", type=float, default=0.0, help="fig10bi: k_c [N/m] (0 = off)")
+    p.add_argument("--aligned-revolutions", type=int, default=None,
+                   help="fig10bi: revolutions binned apart and phase-aligned (default min(ceil(R), 2))")
 
     p = cmd("demo", "the default study: writes figures into --out")
     p.add_argument("--out", default="reports")

@@ -46,9 +46,9 @@ class EngineBase:
             interpolation, periodic); with a contact stiffness k_c it adds ``k_c δr(θ)`` to Fz
         contact_stiffness_n_per_m : float, optional  k_c [N/m]; the preset's value if None
         revolution_slots : int
-            S > 0 (with ``angle_bins``) also keeps the bins of each of the first S revolutions
-            apart (``WindowResult.force_angle_sum_by_revolution_n``; revolutions counted from the
-            start angle, the slot S collects all later ones)
+            S > 0 (with ``angle_bins``) also bins each of the first S revolutions apart
+            (counted from the start angle) and gives their phase-aligned mean,
+            ``WindowResult.force_angle_aligned_n`` (:mod:`fleetwear.engine.revolutions`)
 
         Returns
         -------
@@ -102,11 +102,17 @@ class EngineBase:
         if angle_bins:
             res.angle_bins = angle_bins
             res.force_angle_sum_n = raw["bins"].sum(axis=1)  # raw: (n, slots, K)
-            res.angle_bin_steps = raw["bin_steps"].sum(axis=1)
+            res.angle_bin_steps = np.rint(raw["bin_steps"].sum(axis=1)).astype(np.int64)
             if revolution_slots:
-                res.force_angle_sum_by_revolution_n = raw["bins"]
-                res.angle_bin_steps_by_revolution = raw["bin_steps"]
+                from .revolutions import phase_aligned_mean
+                res.revolution_slots = revolution_slots
+                res.force_angle_aligned_n = phase_aligned_mean(raw["bins"], raw["bin_steps"], res.revolutions,
+                                                               n_steps, res.mean_force_by_angle_n(),
+                                                               workers=self.postprocess_threads)
         return res
+
+    #: threads for the NumPy post-processing of a window (the phase-aligned bins)
+    postprocess_threads = 1
 
     def _advance(self, coeffs, state, n_steps, i_half, i_q3, record_every, n_rec, record,
                  angle_bins, profile, contact_stiffness, revolution_slots=0):  # pragma: no cover - interface

@@ -213,9 +213,10 @@ class WindowResult:
     force_angle_sum_n : (n, K) sum over steps of Fτ·(Ω dt)/(2π/K) in the bin of θ: every
         revolution adds the bin-average Fτ to each bin [N], or None
     angle_bin_steps : (n, K) int, steps whose mid-step angle fell in each bin, or None
-    force_angle_sum_by_revolution_n, angle_bin_steps_by_revolution : (n, S + 1, K), or None
-        the same per revolution: slot k < S holds revolution k of the window (counted from the
-        start angle), slot S all later ones (run with ``revolution_slots = S``)
+    revolution_slots : number S of revolutions binned apart (0: none)
+    force_angle_aligned_n : (n, K) creep force of one revolution by bin, the drift between the
+        first S revolutions removed (:func:`fleetwear.engine.revolutions.phase_aligned_mean`) [N],
+        or None
     revolutions : (n,) wheel revolutions in the window [-]
     engine : name of the backend that produced it
     """
@@ -235,8 +236,8 @@ class WindowResult:
     angle_bins: int = 0
     force_angle_sum_n: np.ndarray | None = None
     angle_bin_steps: np.ndarray | None = None
-    force_angle_sum_by_revolution_n: np.ndarray | None = None
-    angle_bin_steps_by_revolution: np.ndarray | None = None
+    revolution_slots: int = 0
+    force_angle_aligned_n: np.ndarray | None = None
     revolutions: np.ndarray | None = None
     engine: str = ""
     extra: dict = field(default_factory=dict)

@@ -133,8 +133,8 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
                TH: ti.template(), CP: ti.template(), SP: ti.template(), P: ti.template(),
                LO: ti.template(), HI: ti.template(), AC: ti.template(), AN: ti.template(),
                KC: ti.template(), PK: ti.template(), PV: ti.template(), PN: ti.template(),
-               DR: ti.template(), RV: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
-               bin_scale, nbins_m1, nslots_m1,
+               DR: ti.template(), inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt,
+               bin_scale, nbins_m1,
                track: ti.template(), dyn: ti.template(), angle: ti.template(), use_prof: ti.template()):
     xx = X[l]
     vv = V[l]
@@ -187,10 +187,6 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         # the vectorised loop has no global stores
         kbin = ti.floor(thm * bin_scale)
         kbin = ti.select(kbin > nbins_m1, nbins_m1, kbin)
-        # revolution slot of the mid-step angle (the last slot collects every later revolution)
-        revm = RV[l] + ti.select(TH[l] + 0.5 * P[_P_DTH, l] >= TWO_PI, 1.0, 0.0)
-        revm = ti.select(revm > nslots_m1, nslots_m1, revm)
-        kbin = kbin + (nbins_m1 + 1.0) * revm
         changed = kbin != KC[l]
         PK[l] = ti.select(changed, KC[l], PK[l])
         PV[l] = ti.select(changed, AC[l], PV[l])  # force sum of the visit
@@ -200,10 +196,7 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         KC[l] = kbin
     if ti.static(angle or use_prof):
         th = TH[l] + P[_P_DTH, l]
-        wrap = th >= TWO_PI
-        TH[l] = ti.select(wrap, th - TWO_PI, th)
-        if ti.static(angle):
-            RV[l] = RV[l] + ti.select(wrap, 1.0, 0.0)
+        TH[l] = ti.select(th >= TWO_PI, th - TWO_PI, th)
     if ti.static(track):
         # extremum of x inside the step (v linear over the step) when v changes sign
         cross = vv * vn < 0.0
@@ -213,6 +206,17 @@ def _lane_step(l, X: ti.template(), V: ti.template(), Z: ti.template(), F: ti.te
         hi = ti.select(xn > xe, xn, xe)
         LO[l] = ti.select(lo < LO[l], lo, LO[l])
         HI[l] = ti.select(hi > HI[l], hi, HI[l])
+
+
+@ti.func
+def _flush_visit(bins: ti.template(), col, kbin, force_sum, n_steps, rev, nbins_m1, nslots_m1):
+    # add one bin visit to its revolution's slot (the last slot collects all later revolutions);
+    # the revolution is tracked here, at the flushes, so that the vector loop carries none of it
+    slot = ti.select(rev > nslots_m1, nslots_m1, rev)
+    k = ti.cast(kbin + (nbins_m1 + 1.0) * slot, ti.i32)
+    kn = k + bins.shape[0] // 2
+    bins[k, col] = bins[k, col] + force_sum
+    bins[kn, col] = bins[kn, col] + n_steps
 
 
 @ti.func
@@ -252,8 +256,8 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
             for l0 in range(lanes // group):
                 for gg in ti.static(range(group)):
                     l = l0 + gg * (lanes // group)
-                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR, RV,
-                               inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
+                    _lane_step(l, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, DR,
+                               inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1,
                                track, dyn, angle, use_prof)
         it += run
         if ti.static(angle):
@@ -262,10 +266,9 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
                 fc = 0
                 for l in range(lanes):
                     if PK[l] >= 0.0:
-                        k = ti.cast(PK[l], ti.i32)
-                        kn = k + bins.shape[0] // 2
-                        bins[k, base + l] = bins[k, base + l] + PV[l]
-                        bins[kn, base + l] = bins[kn, base + l] + PN[l]
+                        _flush_visit(bins, base + l, PK[l], PV[l], PN[l], RV[l], nbins_m1, nslots_m1)
+                        # the bin index fell: the current visit opens the next revolution
+                        RV[l] = RV[l] + ti.select(PK[l] > KC[l], 1.0, 0.0)
                         PK[l] = -1.0
         if ti.static(rec != 0):
             rc += run
@@ -368,13 +371,10 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             if ti.static(angle):
                 for l in range(lanes):
                     if PK[l] >= 0.0:
-                        k = ti.cast(PK[l], ti.i32)
-                        bins[k, base + l] = bins[k, base + l] + PV[l]
-                        bins[half + k, base + l] = bins[half + k, base + l] + PN[l]
+                        _flush_visit(bins, base + l, PK[l], PV[l], PN[l], RV[l], nbins_m1, nslots_m1)
+                        RV[l] = RV[l] + ti.select(PK[l] > KC[l], 1.0, 0.0)
                     if KC[l] >= 0.0:
-                        k = ti.cast(KC[l], ti.i32)
-                        bins[k, base + l] = bins[k, base + l] + AC[l]
-                        bins[half + k, base + l] = bins[half + k, base + l] + AN[l]
+                        _flush_visit(bins, base + l, KC[l], AC[l], AN[l], RV[l], nbins_m1, nslots_m1)
             for l in range(lanes):
                 ext[2, base + l] = LO[l]
                 ext[3, base + l] = HI[l]
@@ -410,7 +410,21 @@ class TaichiEngine(EngineBase):
         self.lanes = int(lanes)
         self.interleave = int(interleave)
 
+    @property
+    def postprocess_threads(self) -> int:
+        return _taichi.active_threads() or 1
+
     # -- helpers ------------------------------------------------------------------------
+    def _zeroed_bins(self, shape):
+        """The angle-bin buffer, kept between windows: a fresh one of up to ~150 MB costs more in
+        page faults than the kernel's binning itself. Only reductions of it leave ``run``."""
+        buf = getattr(self, "_bins_buffer", None)
+        if buf is None or buf.shape != shape:
+            buf = self._bins_buffer = np.zeros(shape)
+        else:
+            buf.fill(0.0)
+        return buf
+
     @staticmethod
     def _pad(a, n_pad):
         """Pad the last axis to n_pad by repeating the last wheel (padding lanes are discarded)."""
@@ -446,7 +460,7 @@ class TaichiEngine(EngineBase):
         n_vars = bin(rec_bits).count("1")
         hist = np.empty((n_vars, n_pad, n_rec)) if rec_bits else np.zeros((1, 1, 1))
         n_slots = revolution_slots + 1 if revolution_slots else 1  # + the slot of later revolutions
-        bins = np.zeros((2 * angle_bins * n_slots, n_pad)) if angle_bins else np.zeros((2, 1))
+        bins = self._zeroed_bins((2 * angle_bins * n_slots, n_pad)) if angle_bins else np.zeros((2, 1))
         use_prof = profile is not None
         prof = self._pad(np.ascontiguousarray(profile.T), n_pad) if use_prof else np.zeros((1, 1))
         n_blocks = n_pad // L
@@ -470,9 +484,10 @@ class TaichiEngine(EngineBase):
                "force": st[_S_F, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
                "history": {k: hist[_slot(rec_bits, _REC_BITS[k]), :n] for k in record}}
         if angle_bins:
-            half = angle_bins * n_slots
-            out["bins"] = bins[:half, :n].T.reshape(n, n_slots, angle_bins)
-            out["bin_steps"] = np.rint(bins[half:, :n].T).astype(np.int64).reshape(n, n_slots, angle_bins)
+            # (n, slots, K) views of the kernel's (sums | counts, slot, K, wheel) rows: no copy
+            raw = bins.reshape(2, n_slots, angle_bins, n_pad)[..., :n]
+            out["bins"] = np.moveaxis(raw[0], 2, 0)
+            out["bin_steps"] = np.moveaxis(raw[1], 2, 0)
         return out
 
     # -- checks -------------------------------------------------------------------------
