@@ -9,6 +9,11 @@ class UserInputError(ValueError):
         super().__init__(f"{where}: got {value!r}, expected {expected}")
 
 
+class RunFailed(RuntimeError):
+    """A run stopped on a fault it could not get past (e.g. a shard whose workers kept
+    dying); the CLI prints it as one line and exits with code 1. The run is resumable."""
+
+
 def require_positive(where: str, value) -> float:
     """Return ``value`` as float if it is a finite number > 0, else raise UserInputError."""
     try:

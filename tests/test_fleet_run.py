@@ -23,7 +23,8 @@ from fleetwear.errors import UserInputError
 from fleetwear.fleet import load_config, parse_config
 from fleetwear.fleet import simulate as sim
 from fleetwear.fleet.summary import SUMMARY_KEYS
-from fleetwear.io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, read_metadata
+from fleetwear.io.parquet import (EVENTS_SCHEMA, LIFECYCLE_SCHEMA, dataset_files, read_metadata,
+                                  read_table)
 from fleetwear.io.profiles import profiles_schema
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,7 +144,7 @@ def assert_identical(ta, tb, name):
 
 
 def lifecycle(run_dir):
-    return pq.read_table(run_dir / "lifecycle.parquet").to_pandas()
+    return read_table(run_dir / "lifecycle.parquet").to_pandas()
 
 
 def test_outputs_schemas_and_metadata(base, run_a):
@@ -151,14 +152,22 @@ def test_outputs_schemas_and_metadata(base, run_a):
     assert sorted(p.name for p in out.iterdir()) == sorted(sim.RUN_FILES)
     assert sorted(p.name for p in out.parent.iterdir()) == ["a"]          # no temporary left
     cfg = load_config(base / "tiny.toml")
-    lc = pq.read_table(out / "lifecycle.parquet")
+    # the tables are partitioned datasets: shard=K/part-S.parquet, one row group per step
+    assert [str(p.relative_to(out)) for p in dataset_files(out / "lifecycle.parquet")] == \
+        ["lifecycle.parquet/shard=00000/part-000000.parquet"]
+    lc = read_table(out / "lifecycle.parquet")
     assert lc.schema.equals(LIFECYCLE_SCHEMA, check_metadata=False)
     assert lc.num_rows == N_WHEELS * N_STEPS
-    assert pq.ParquetFile(out / "lifecycle.parquet").num_row_groups == N_STEPS
-    assert pq.read_table(out / "events.parquet").schema.equals(EVENTS_SCHEMA, check_metadata=False)
-    pr = pq.read_table(out / "profiles.parquet")
+    assert pq.ParquetFile(dataset_files(out / "lifecycle.parquet")[0]).num_row_groups == N_STEPS
+    # pyarrow and pandas read the directory with the call they use for a file (plus `shard`)
+    assert pq.read_table(out / "lifecycle.parquet").num_rows == N_WHEELS * N_STEPS
+    assert pd.read_parquet(out / "lifecycle.parquet")["shard"].astype(int).eq(0).all()
+    assert read_table(out / "events.parquet").schema.equals(EVENTS_SCHEMA, check_metadata=False)
+    pr = read_table(out / "profiles.parquet")
     assert pr.schema.equals(profiles_schema(512), check_metadata=False)
     assert pr.num_rows == 16 * N_STEPS
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+    assert not (out / "checkpoints").exists()                          # dropped once complete
     for name in ("lifecycle", "events", "profiles"):
         meta = read_metadata(out / f"{name}.parquet")
         assert meta["fleetwear.config"] == cfg.toml_text
@@ -171,6 +180,7 @@ def test_outputs_schemas_and_metadata(base, run_a):
     assert df["dominant_order"].between(10, 40).all()
     assert (df["mean_wear_mm"] > 0).all()
     assert len(df["order_levels_db"].iloc[0]) == 40
+    assert (df["status"].astype(str) == "ok").all()
     on_disk = json.loads((out / "summary.json").read_text())
     assert set(SUMMARY_KEYS) <= set(on_disk)
     assert on_disk["wheels"] == N_WHEELS and on_disk["horizon_km"] == 40000.0
@@ -184,7 +194,7 @@ def test_same_config_and_seed_give_identical_tables(run_a, run_b):
     a, b = run_a[0], run_b
     assert sorted(p.name for p in b.iterdir()) == sorted(sim.RUN_FILES)    # old run replaced
     for name in ("lifecycle", "events", "profiles"):
-        ta, tb = pq.read_table(a / f"{name}.parquet"), pq.read_table(b / f"{name}.parquet")
+        ta, tb = read_table(a / f"{name}.parquet"), read_table(b / f"{name}.parquet")
         assert ta.num_rows > 0
         assert_identical(ta, tb, name)
 
@@ -192,7 +202,7 @@ def test_same_config_and_seed_give_identical_tables(run_a, run_b):
 def test_diameter_only_shrinks_between_events_and_maintenance_happens(run_a):
     out, summary = run_a
     df = lifecycle(out).sort_values(["wheel_id", "step"])
-    ev = pq.read_table(out / "events.parquet").to_pandas()
+    ev = read_table(out / "events.parquet").to_pandas()
     initial = load_config(out.parent.parent / "tiny.toml")
     for _, w in df.groupby("wheel_id"):
         d = w["diameter_mm"].to_numpy()

@@ -214,10 +214,10 @@ def test_wheel_life_hand_made(cfg):
 
 def test_daily_km_from_sampling(cfg):
     """Without a daily_km column or argument, years use the re-drawn fleet's daily km."""
-    from fleetwear.fleet import make_rng, sample_fleet
+    from fleetwear.fleet import sample_fleet
     lc_df, ev_df = frames(*synthetic_tables())
     lives, basis = wheel_lives(lc_df, ev_df, cfg)
-    daily = sample_fleet(cfg, make_rng(cfg)).daily_km
+    daily = sample_fleet(cfg).daily_km
     np.testing.assert_allclose(lives["daily_km"], daily[lives["wheel_id"]])
     assert basis["daily_km_source"].startswith("sample_fleet")
     s = summarise(lc_df, ev_df, cfg)

@@ -1,4 +1,5 @@
-"""Fleet sampling: one seeded generator, deterministic, truncation and shares respected."""
+"""Fleet sampling: keyed per-wheel / per-trainset streams, deterministic, shard-independent,
+truncation and shares respected."""
 from pathlib import Path
 
 import numpy as np
@@ -7,7 +8,9 @@ import pytest
 from fleetwear.errors import UserInputError
 from fleetwear.fleet import (draw_residual_profile, draw_step_speeds, load_config,
                              make_rng, parse_config, parse_distribution, sample_distribution, sample_fleet)
-from fleetwear.fleet.sampling import apportion
+from fleetwear.fleet.sampling import (apportion, distribution_ppf, draw_maintenance_residuals,
+                                      speed_range_kmh)
+from fleetwear.fleet.streams import uniforms
 from fleetwear.physics.polygon import order_spectrum
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,9 +43,9 @@ interval_km = 2e5
 
 
 def draw_all(config, seed):
-    rng = make_rng(seed)
-    s = sample_fleet(config, rng)
-    return s, draw_step_speeds(config, s, rng), draw_residual_profile(np.ones(4), 128, rng)
+    config = config.with_overrides(seed=seed)
+    s = sample_fleet(config)
+    return s, draw_step_speeds(config, s, 0), draw_maintenance_residuals(config, [0, 5, 9, 700], 0, 128)
 
 
 def test_same_seed_same_arrays(cfg):
@@ -65,7 +68,7 @@ def test_different_seed_different_arrays(cfg):
 
 
 def test_fleet_layout_and_dtypes(cfg):
-    s = sample_fleet(cfg, make_rng(1))
+    s = sample_fleet(cfg)
     n = cfg.fleet.wheels
     assert s.n_wheels == n and s.n_trainsets == cfg.fleet.trainsets
     assert s.wheel_id.dtype == np.int32 and s.route.dtype == np.int32
@@ -84,7 +87,7 @@ def test_fleet_layout_and_dtypes(cfg):
 
 
 def test_partial_last_trainset(cfg):
-    s = sample_fleet(cfg.with_overrides(wheels=100), make_rng(0))
+    s = sample_fleet(cfg.with_overrides(wheels=100))
     assert s.n_wheels == 100 and s.n_trainsets == 2
     assert (s.trainset == 1).sum() == 36
 
@@ -122,11 +125,10 @@ def test_distribution_moments():
 
 
 def test_route_shares_and_speed_shares(mixed):
-    rng = make_rng(2)
-    s = sample_fleet(mixed, rng)
+    s = sample_fleet(mixed)
     counts = np.bincount(s.trainset_route, minlength=2)
     np.testing.assert_array_equal(counts, [48, 16])  # 0.75 / 0.25 of 64, exactly
-    speeds = np.stack([draw_step_speeds(mixed, s, rng) for _ in range(200)])
+    speeds = np.stack([draw_step_speeds(mixed, s, step) for step in range(200)])
     on_a = s.route == 0
     va = speeds[:, on_a]
     assert set(np.unique(va)) == {250.0, 300.0}  # speed_sd_kmh = 0
@@ -139,7 +141,7 @@ def test_route_shares_and_speed_shares(mixed):
 
 
 def test_car_loads(mixed):
-    s = sample_fleet(mixed, make_rng(9))
+    s = sample_fleet(mixed)
     means = [s.load_n[s.car == c].mean() for c in range(8)]
     assert means[0] == pytest.approx(80e3, rel=0.01)
     assert means[7] == pytest.approx(90e3, rel=0.01)
@@ -149,9 +151,9 @@ def test_car_loads(mixed):
 def test_speeds_clipped():
     c = parse_config("[fleet]\nwheels = 640\n[operation.routes.slow]\nspeeds_kmh = [2.0]\n"
                      "speed_sd_kmh = 5.0\n[maintenance]\ninterval_km = 1e5\n")
-    rng = make_rng(0)
-    v = draw_step_speeds(c, sample_fleet(c, rng), rng)
+    v = draw_step_speeds(c, sample_fleet(c), 0)
     assert v.min() == 1.0 and v.shape == (640,)
+    assert speed_range_kmh(c) == (1.0, 17.0)                      # 2 km/h +- 3 sd of 5 km/h
 
 
 def test_apportion():
@@ -175,3 +177,35 @@ def test_residual_profile():
         draw_residual_profile(-1.0, 64, rng)
     with pytest.raises(UserInputError):
         draw_residual_profile(1.0, 2, rng)
+
+
+def test_draws_depend_only_on_seed_and_ids(cfg):
+    """A shard of wheels (any ids, any order) gets exactly the values of the whole fleet."""
+    big = cfg.with_overrides(wheels=1000)
+    whole = sample_fleet(big)
+    ids = np.array([999, 3, 64, 65, 500])
+    part = sample_fleet(big, ids)
+    for name in ("diameter_mm", "load_n", "damping_ratio", "route", "daily_km", "trainset", "car"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name)[ids], err_msg=name)
+    np.testing.assert_array_equal(draw_step_speeds(big, part, 7), draw_step_speeds(big, whole, 7)[ids])
+    np.testing.assert_array_equal(draw_maintenance_residuals(big, ids, 4, 64),
+                                  draw_maintenance_residuals(big, np.arange(1000), 4, 64)[ids])
+    # a different step or wheel draws differently
+    assert not np.array_equal(draw_step_speeds(big, whole, 7), draw_step_speeds(big, whole, 8))
+    with pytest.raises(TypeError, match="keyed"):
+        sample_fleet(big, make_rng(1))
+
+
+def test_keyed_uniforms():
+    u = uniforms(1, "load", np.arange(200_000))
+    assert u.dtype == np.float64 and 0.0 < u.min() and u.max() < 1.0
+    assert u.mean() == pytest.approx(0.5, abs=0.003) and u.var() == pytest.approx(1 / 12, rel=0.01)
+    assert np.corrcoef(u[:-1], u[1:])[0, 1] == pytest.approx(0.0, abs=0.01)   # neighbours
+    np.testing.assert_array_equal(uniforms(1, "load", [5, 6]), u[5:7])
+    assert not np.array_equal(uniforms(2, "load", [5, 6]), u[5:7])          # seed
+    assert not np.array_equal(uniforms(1, "damping", [5, 6]), u[5:7])       # stream
+    grid = uniforms(1, "residual_phase", np.arange(3)[:, None], 2, np.arange(4)[None, :])
+    assert grid.shape == (3, 4) and np.unique(grid).size == 12
+    np.testing.assert_array_equal(distribution_ppf({"dist": "choice", "values": [1.0, 2.0],
+                                                    "shares": [0.25, 0.75]}, [0.1, 0.3, 0.9]),
+                                  [1.0, 2.0, 2.0])

@@ -43,6 +43,16 @@ def add_fleet_parsers(sub, cmd) -> None:
     p.add_argument("--seed", type=int, help="random seed (overrides run.seed)")
     p.add_argument("--threads", type=int, help="CPU threads of the engine (overrides run.threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="run the shards on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", metavar="ADDR",
+                       help="run the shards on the Dask cluster at ADDR (tcp://HOST:PORT)")
+    p.add_argument("--shard-wheels", type=int, metavar="N",
+                   help="wheels per shard (overrides run.shard_wheels; default: the fleet "
+                        "spread over the workers, at most 4096)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run in --out from its last checkpoint")
 
     p = cmd("report", "rebuild report.html of a run directory from its data")
     p.add_argument("dir", help="run directory (written by `fleetwear run`)")
@@ -62,11 +72,10 @@ def _emit(obj, as_json, text):
 
 
 def _run_dir(path, where: str) -> Path:
-    d = Path(path)
-    if not (d / "lifecycle.parquet").is_file():
-        raise UserInputError(where, str(d), "a run directory written by `fleetwear run` "
-                                            "(a directory with lifecycle.parquet)")
-    return d
+    """A complete run directory, else a one-line UserInputError (see
+    :func:`fleetwear.report.rundir.check_run_dir`)."""
+    from ..report.rundir import check_run_dir
+    return check_run_dir(path, where)
 
 
 def _atomic_replace(path: Path, write) -> None:
@@ -103,18 +112,37 @@ def _field_lines(fc: dict) -> list[str]:
     return lines
 
 
+def _client(args):
+    """A Dask client for --workers / --scheduler, or a null context (one process)."""
+    workers, scheduler = getattr(args, "workers", None), getattr(args, "scheduler", None)
+    if workers is None and scheduler is None:
+        return contextlib.nullcontext(None)
+    from ..fleet.distributed import connect
+    return connect(workers=workers, scheduler=scheduler)
+
+
 def cmd_run(args):
     from ..fleet.config import load_config
-    from ..fleet.simulate import check_out_dir, run_fleet
+    from ..fleet.simulate import check_out_dir, check_resume_dir, run_fleet
     cfg = load_config(args.config)
     cfg = cfg.with_overrides(wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
-                             threads=args.threads)
+                             threads=args.threads, shard_wheels=getattr(args, "shard_wheels", None))
     out = Path(args.out) if args.out else DEFAULT_REPORTS_DIR / cfg.name
-    check_out_dir(out, args.force)            # before any work (run_fleet checks again)
+    resume = bool(getattr(args, "resume", False))
+    if resume and args.force:
+        raise UserInputError("--resume", True, "either --resume or --force, not both")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise UserInputError("--workers", args.workers, "a number of worker processes >= 1")
+    # before any work (run_fleet checks again)
+    if resume:
+        check_resume_dir(out, cfg)
+    else:
+        check_out_dir(out, args.force)
     # run_fleet initialises Taichi with cfg.run.threads (= --threads when given). Taichi
     # prints its banner to stdout (on import and on ti.init): keep stdout for the result.
-    with contextlib.redirect_stdout(sys.stderr):
-        summary = run_fleet(cfg, out, progress=not args.no_progress, force=args.force)
+    with contextlib.redirect_stdout(sys.stderr), _client(args) as client:
+        summary = run_fleet(cfg, out, progress=not args.no_progress, force=args.force,
+                            resume=resume, client=client)
     if args.json:
         _emit(summary, True, None)
         return 0
@@ -123,7 +151,8 @@ def cmd_run(args):
     head = (f"wrote {out}/: {summary['wheels']} wheels x {summary['steps']} steps "
             f"({summary['horizon_km']:g} km), {n_ev.get('reprofile', 0)} reprofilings, "
             f"{n_ev.get('replace', 0)} replacements, {summary['wall_time_s']:.1f} s "
-            f"on {summary['threads']} thread(s)")
+            f"on {summary['threads']} thread(s), {summary['shards']} shard(s)"
+            + (f", {summary['nonfinite_wheels']} non-finite wheel(s)" if summary.get("nonfinite_wheels") else ""))
     tail = f"field check: {'all ok' if fc.get('all_ok') else 'NOT all ok'}"
     _emit(summary, False, "\n".join([head, *_field_lines(fc), tail]))
     return 0

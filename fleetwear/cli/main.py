@@ -8,7 +8,7 @@ import json
 import sys
 
 from .. import __version__
-from ..errors import UserInputError
+from ..errors import RunFailed, UserInputError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -148,6 +148,9 @@ def main(argv=None) -> int:
     except UserInputError as exc:
         sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
         return 2
+    except RunFailed as exc:
+        sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("fleetwear: interrupted\n")
         return 130

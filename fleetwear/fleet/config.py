@@ -51,6 +51,8 @@ DEFAULT_CARS_PER_TRAINSET = 8
 DEFAULT_WHEELS_PER_CAR = 8
 DEFAULT_SPEED_KMH = 300.0
 DEFAULT_ROUTE_NAME = "main"
+DEFAULT_CHECKPOINT_EVERY = 10
+"""``run.checkpoint_every`` when not given: a checkpoint every 10 mileage steps."""
 
 
 @dataclass(frozen=True)
@@ -287,6 +289,10 @@ class RunSection:
     window_revolutions: int
     seed: int
     threads: int
+    checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
+    """Steps between checkpoints of a shard (and between its Parquet parts)."""
+    shard_wheels: int | None = None
+    """Wheels per shard; None: chosen by the run (``fleetwear.fleet.shards.shard_size``)."""
 
     @property
     def n_steps(self) -> int:
@@ -320,7 +326,8 @@ class FleetConfig:
     def assumption_labels(self) -> dict[str, str]:
         return dict(self.assumptions)
 
-    def with_overrides(self, wheels=None, horizon_km=None, seed=None, threads=None) -> "FleetConfig":
+    def with_overrides(self, wheels=None, horizon_km=None, seed=None, threads=None,
+                       shard_wheels=None) -> "FleetConfig":
         """A copy with CLI overrides applied (``None`` leaves a value as it is).
 
         ``wheels`` keeps the train layout (cars per trainset, wheels per car) and gives
@@ -348,6 +355,9 @@ class FleetConfig:
         if threads is not None:
             run = dataclasses.replace(run, threads=_int("--threads", threads, minimum=1))
             done.append(("run.threads", run.threads))
+        if shard_wheels is not None:
+            run = dataclasses.replace(run, shard_wheels=_int("--shard-wheels", shard_wheels, minimum=1))
+            done.append(("run.shard_wheels", run.shard_wheels))
         return dataclasses.replace(cfg, run=run, overrides=tuple(done))
 
     def parquet_metadata(self) -> dict[str, str]:
@@ -648,7 +658,7 @@ def _parse_maintenance(t: dict, fleet: FleetSection, used: list) -> MaintenanceS
 def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSection,
                used: list) -> RunSection:
     _check_keys("run", t, ("horizon_km", "horizon_years", "step_km", "window_revolutions",
-                           "seed", "threads"))
+                           "seed", "threads", "checkpoint_every", "shard_wheels"))
     years = None
     if "horizon_km" in t and "horizon_years" in t:
         raise UserInputError("run.horizon_years", t["horizon_years"],
@@ -675,8 +685,11 @@ def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSec
     window = _int("run.window_revolutions", t.get("window_revolutions", 20), 1)
     seed = _int("run.seed", t.get("seed", 1), 0)
     threads = _int("run.threads", t.get("threads", 1), 1)
+    every = _int("run.checkpoint_every", t.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY), 1)
+    shard = _int("run.shard_wheels", t["shard_wheels"], 1) if "shard_wheels" in t else None
     return RunSection(horizon_km=horizon, horizon_years=years, step_km=step,
-                      window_revolutions=window, seed=seed, threads=threads)
+                      window_revolutions=window, seed=seed, threads=threads,
+                      checkpoint_every=every, shard_wheels=shard)
 
 
 # -- distributions -----------------------------------------------------------------------

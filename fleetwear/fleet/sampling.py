@@ -1,17 +1,25 @@
-"""Monte Carlo sampling of a fleet, all from ONE seeded ``numpy.random.Generator``.
+"""Monte Carlo sampling of a fleet from per-wheel and per-trainset random streams.
 
-Make the generator with :func:`make_rng` (``np.random.default_rng(config.run.seed)``) and
-pass it to every function here, in the same order, to get the same fleet and the same
-speeds: the sequence of draws is part of the reproducibility contract (changing the order
-of the draws below changes every result of a seed).
+Every draw is keyed on ``(run.seed, what is drawn, wheel or trainset id, step, ...)``
+through the counter-based generator of :mod:`fleetwear.fleet.streams`, and turned into a
+sample of its distribution by the inverse CDF (:func:`distribution_ppf`). A wheel's
+random numbers therefore depend only on the seed and its ids, never on the shard, the
+worker or the other wheels simulated with it: a fleet split into any shards gives the
+same rows (``docs/scale-out.md``).
 
 Levels of the draws:
 
 * **per trainset**: the route (trainsets are apportioned to routes by
-  ``operation.route_shares``, largest remainder, in random order), the daily mileage and,
-  each step, the speed (a whole train runs at one speed);
+  ``operation.route_shares``, largest remainder, and the routes are dealt to the
+  trainsets in the order of one keyed uniform per trainset), the daily mileage and, each
+  step, the speed (a whole train runs at one speed; keyed on (trainset, step));
 * **per wheel**: the initial diameter, the static load (scaled to the car's mean when
-  ``fleet.car_load_n`` is given) and the damping ratio.
+  ``fleet.car_load_n`` is given) and the damping ratio; each step, the residual roughness
+  of a wheel that is reprofiled or replaced (its rms, keyed on (wheel, step), and one
+  phase per order, keyed on (wheel, step, order)).
+
+The trainset-level draws are made for the whole fleet (a few thousand trainsets even for
+250,000 wheels) whatever wheels are asked for, so they are shard-independent too.
 """
 from __future__ import annotations
 
@@ -21,60 +29,77 @@ import numpy as np
 
 from ..errors import UserInputError
 from .config import MAX_ORDER, Distribution, FleetConfig, parse_distribution
+from .streams import uniforms
 
 MIN_SPEED_KMH = 1.0
 """Speeds drawn by :func:`draw_step_speeds` are clipped to at least this [km/h]."""
 
+SPEED_SCATTER_LIMIT_SD = 3.0
+"""The normal speed scatter around a cruise speed is truncated at this many ``speed_sd_kmh``
+(so that the lowest speed a config can produce is finite, see :func:`speed_range_kmh`)."""
+
 
 def make_rng(config_or_seed) -> np.random.Generator:
-    """``np.random.default_rng(seed)`` from a :class:`FleetConfig` (its ``run.seed``) or a seed."""
+    """``np.random.default_rng(seed)`` from a :class:`FleetConfig` (its ``run.seed``) or a seed.
+
+    Only for :func:`sample_distribution` and :func:`draw_residual_profile` outside a fleet
+    run; the fleet itself is drawn from keyed streams (module docstring)."""
     seed = config_or_seed.run.seed if isinstance(config_or_seed, FleetConfig) else config_or_seed
     return np.random.default_rng(int(seed))
 
 
-def sample_distribution(spec, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` samples (float64) of a :class:`Distribution` or a raw spec dict / number.
+def distribution_ppf(spec, u) -> np.ndarray:
+    """Samples (float64) of a :class:`Distribution` from uniforms ``u`` in (0, 1), by its
+    inverse CDF (one uniform per sample, so the draw count never depends on the values).
 
-    * ``fixed``: the value; ``uniform``: ``rng.uniform(low, high)``;
-    * ``normal``: ``rng.normal``, or with ``low``/``high`` the truncated normal by inverse
-      CDF (``scipy.stats.truncnorm.ppf`` of one uniform per sample, exact and draw-count
-      deterministic);
-    * ``lognormal``: ``median * exp(sigma * Z)``, Z standard normal truncated to the
-      window of ``ln low .. ln high`` when given;
-    * ``choice``: ``rng.choice(values, p=shares)``.
+    * ``fixed``: the value; ``uniform``: ``low + (high - low) u``;
+    * ``normal``: ``mean + sd ndtri(u)``, or with ``low``/``high`` the truncated normal
+      (``scipy.stats.truncnorm.ppf``);
+    * ``lognormal``: ``median * exp(sigma * Z)``, Z standard normal from ``u``, truncated to
+      the window of ``ln low .. ln high`` when given;
+    * ``choice``: the first value whose cumulative share exceeds ``u``.
     """
     d = spec if isinstance(spec, Distribution) else parse_distribution(spec)
-    n = int(n)
-    if n < 0:
-        raise UserInputError("n", n, "a number of samples >= 0")
+    u = np.asarray(u, dtype=float)
     if d.dist == "fixed":
-        return np.full(n, d.value, dtype=float)
+        return np.full(u.shape, d.value, dtype=float)
     if d.dist == "uniform":
-        return rng.uniform(d.low, d.high, n)
+        return d.low + (d.high - d.low) * u
     if d.dist == "choice":
-        return np.asarray(d.values, dtype=float)[rng.choice(len(d.values), size=n, p=d.shares)]
+        cum = np.cumsum(d.shares)
+        idx = np.minimum(np.searchsorted(cum, u, side="right"), len(cum) - 1)
+        return np.asarray(d.values, dtype=float)[idx]
     truncated = d.low is not None or d.high is not None
     if truncated:
         from scipy.stats import truncnorm
         a, b = d._standard_bounds()
-        z = truncnorm.ppf(rng.random(n), a, b)
+        z = truncnorm.ppf(u, a, b)
     else:
-        z = rng.standard_normal(n)
-    if d.dist == "normal":
-        x = d.mean + d.sd * z
-    else:
-        x = d.median * np.exp(d.sigma * z)
+        from scipy.special import ndtri
+        z = ndtri(u)
+    x = d.mean + d.sd * z if d.dist == "normal" else d.median * np.exp(d.sigma * z)
     if truncated:  # guard the ends against round-off in the inverse CDF
         x = np.clip(x, -np.inf if d.low is None else d.low, np.inf if d.high is None else d.high)
     return np.asarray(x, dtype=float)
 
 
+def sample_distribution(spec, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` samples (float64) of a :class:`Distribution` or a raw spec dict / number,
+    :func:`distribution_ppf` of ``n`` uniforms of ``rng`` (``rng.random(n)``)."""
+    d = spec if isinstance(spec, Distribution) else parse_distribution(spec)
+    n = int(n)
+    if n < 0:
+        raise UserInputError("n", n, "a number of samples >= 0")
+    return distribution_ppf(d, rng.random(n))
+
+
 @dataclass(frozen=True, eq=False)
 class FleetSample:
-    """One Monte Carlo fleet. Per-wheel arrays have length ``n_wheels``; the ``trainset_*``
-    arrays have length ``n_trainsets`` and ``route``/``daily_km`` repeat them per wheel."""
+    """One Monte Carlo fleet, or a shard of it. Per-wheel arrays have length ``n_wheels``
+    (the wheels drawn); the ``trainset_*`` arrays cover every trainset of the fleet
+    (``n_trainsets``) and ``route``/``daily_km`` repeat them per wheel."""
 
-    wheel_id: np.ndarray          # int32, 0 .. n-1
+    wheel_id: np.ndarray          # int32, ids of the wheels drawn (0 .. fleet.wheels-1)
     trainset: np.ndarray          # int32, wheel_id // wheels_per_trainset
     car: np.ndarray               # int32, car position in its trainset, 0 .. cars-1
     position: np.ndarray          # int32, wheel position in its car, 0 .. wheels_per_car-1
@@ -107,48 +132,86 @@ def apportion(shares, n: int) -> np.ndarray:
     return counts
 
 
-def sample_fleet(config: FleetConfig, rng: np.random.Generator) -> FleetSample:
+def _trainset_draws(config: FleetConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Route index and daily km of every trainset of the fleet (keyed on the trainset id)."""
+    op, n_ts, seed = config.operation, config.fleet.trainsets, config.run.seed
+    ts = np.arange(n_ts, dtype=np.int64)
+    counts = apportion(op.route_shares, n_ts)
+    # deal the routes in the order of one keyed uniform per trainset: a random permutation
+    # that any shard can rebuild from the fleet definition alone
+    order = np.argsort(uniforms(seed, "route", ts), kind="stable")
+    ts_route = np.empty(n_ts, dtype=np.int32)
+    ts_route[order] = np.repeat(np.arange(len(op.routes), dtype=np.int32), counts)
+    ts_daily = distribution_ppf(op.daily_km, uniforms(seed, "daily_km", ts))
+    return ts_route, ts_daily
+
+
+def sample_fleet(config: FleetConfig, wheel_ids=None) -> FleetSample:
     """Draw the fleet of ``config`` (see the module docstring for what is drawn per what).
 
-    Draw order: trainset routes (one permutation), trainset daily km, wheel diameters,
-    wheel loads, wheel damping ratios.
+    Parameters
+    ----------
+    config : FleetConfig
+        Its ``run.seed`` keys every draw.
+    wheel_ids : array_like of int, optional
+        Only these wheels (a shard); default all ``fleet.wheels``. A wheel gets the same
+        values whatever other wheels are drawn with it.
     """
-    fl, op = config.fleet, config.operation
-    n, n_ts, per_ts = fl.wheels, fl.trainsets, fl.wheels_per_trainset
-    wheel_id = np.arange(n, dtype=np.int32)
+    if isinstance(wheel_ids, np.random.Generator):
+        raise TypeError("sample_fleet(config, wheel_ids): the fleet is drawn from keyed streams "
+                        "of config.run.seed, not from a Generator (use config.with_overrides(seed=...))")
+    fl, seed = config.fleet, config.run.seed
+    per_ts = fl.wheels_per_trainset
+    wheel_id = (np.arange(fl.wheels, dtype=np.int32) if wheel_ids is None
+                else np.asarray(wheel_ids, dtype=np.int32))
+    if wheel_id.size and (wheel_id.min() < 0 or wheel_id.max() >= fl.wheels):
+        raise UserInputError("wheel_ids", f"{wheel_id.min()}..{wheel_id.max()}",
+                             f"wheel ids in 0 .. {fl.wheels - 1}")
     trainset = (wheel_id // per_ts).astype(np.int32)
     car = ((wheel_id % per_ts) // fl.wheels_per_car).astype(np.int32)
     position = (wheel_id % fl.wheels_per_car).astype(np.int32)
+    ts_route, ts_daily = _trainset_draws(config)
 
-    counts = apportion(op.route_shares, n_ts)
-    ts_route = rng.permutation(np.repeat(np.arange(len(op.routes), dtype=np.int32), counts))
-    ts_daily = sample_distribution(op.daily_km, n_ts, rng)
-
-    diameter = sample_distribution(fl.initial_diameter_mm, n, rng)
-    load = sample_distribution(fl.load_n, n, rng)
+    diameter = distribution_ppf(fl.initial_diameter_mm, uniforms(seed, "diameter", wheel_id))
+    load = distribution_ppf(fl.load_n, uniforms(seed, "load", wheel_id))
     if fl.car_load_n is not None:
         load = load * (np.asarray(fl.car_load_n)[car] / fl.load_n.expected_value())
-    damping = sample_distribution(fl.damping_ratio, n, rng)
+    damping = distribution_ppf(fl.damping_ratio, uniforms(seed, "damping", wheel_id))
     return FleetSample(wheel_id=wheel_id, trainset=trainset, car=car, position=position,
                        diameter_mm=diameter, load_n=load, damping_ratio=damping,
                        route=ts_route[trainset], daily_km=ts_daily[trainset],
-                       trainset_route=ts_route.astype(np.int32), trainset_daily_km=ts_daily)
+                       trainset_route=ts_route, trainset_daily_km=ts_daily)
 
 
-def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample,
-                     rng: np.random.Generator) -> np.ndarray:
-    """Speed [km/h] of every wheel for one mileage step (float64, length n_wheels).
+def speed_range_kmh(config: FleetConfig) -> tuple[float, float]:
+    """Lowest and highest speed [km/h] :func:`draw_step_speeds` can give for ``config``:
+    over all routes, the cruise speeds -/+ :data:`SPEED_SCATTER_LIMIT_SD` ``speed_sd_kmh``,
+    the low end clipped to :data:`MIN_SPEED_KMH`."""
+    k = SPEED_SCATTER_LIMIT_SD
+    lo = min(min(r.speeds_kmh) - k * r.speed_sd_kmh for r in config.operation.routes)
+    hi = max(max(r.speeds_kmh) + k * r.speed_sd_kmh for r in config.operation.routes)
+    return max(lo, MIN_SPEED_KMH), max(hi, MIN_SPEED_KMH)
 
-    Per trainset: a cruise speed of its route, picked with the route's distance
-    ``shares``, plus normal scatter of ``speed_sd_kmh``; clipped to >= 1 km/h
-    (:data:`MIN_SPEED_KMH`). All wheels of a trainset get the same speed.
-    Draw order: one uniform per trainset (the cruise speed), then one normal per trainset.
+
+def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample, step: int) -> np.ndarray:
+    """Speed [km/h] of every wheel of ``fleet_sample`` in mileage step ``step`` (float64).
+
+    Per trainset: a cruise speed of its route, picked with the route's distance ``shares``
+    (uniform keyed on (trainset, step)), plus normal scatter of ``speed_sd_kmh`` truncated
+    at :data:`SPEED_SCATTER_LIMIT_SD` sd (inverse CDF of a second keyed uniform); clipped to
+    >= 1 km/h (:data:`MIN_SPEED_KMH`). All wheels of a trainset get the same speed, in
+    whatever shard they are.
     """
-    routes = config.operation.routes
-    ts_route = fleet_sample.trainset_route
-    u = rng.random(ts_route.size)
-    cruise = np.empty(ts_route.size)
-    sd = np.empty(ts_route.size)
+    from scipy.special import ndtr, ndtri
+    if isinstance(step, np.random.Generator):
+        raise TypeError("draw_step_speeds(config, fleet_sample, step): speeds are keyed on "
+                        "(run.seed, trainset, step), not drawn from a Generator")
+    routes, seed = config.operation.routes, config.run.seed
+    ts = np.unique(fleet_sample.trainset).astype(np.int64)   # only the trainsets needed
+    ts_route = fleet_sample.trainset_route[ts]
+    u = uniforms(seed, "speed_cruise", ts, int(step))
+    cruise = np.empty(ts.size)
+    sd = np.empty(ts.size)
     for i, r in enumerate(routes):
         sel = ts_route == i
         cum = np.cumsum(r.shares)
@@ -156,8 +219,38 @@ def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample,
         idx = np.minimum(np.searchsorted(cum, u[sel], side="right"), len(cum) - 1)
         cruise[sel] = np.asarray(r.speeds_kmh)[idx]
         sd[sel] = r.speed_sd_kmh
-    speed = np.maximum(cruise + sd * rng.standard_normal(ts_route.size), MIN_SPEED_KMH)
-    return speed[fleet_sample.trainset]
+    p_lo = float(ndtr(-SPEED_SCATTER_LIMIT_SD))
+    z = ndtri(p_lo + (1.0 - 2.0 * p_lo) * uniforms(seed, "speed_scatter", ts, int(step)))
+    speed = np.maximum(cruise + sd * z, MIN_SPEED_KMH)
+    return speed[np.searchsorted(ts, fleet_sample.trainset)]
+
+
+def residual_from_phases(amplitude_um, phases_rad, n_bins: int) -> np.ndarray:
+    """The residual deviation [m] of :func:`draw_residual_profile` for given phases
+    (``phases_rad``: (n, n_orders) for an (n,) amplitude, or (n_orders,) for a scalar)."""
+    amp = np.asarray(amplitude_um, dtype=float)
+    if amp.ndim > 1 or not np.all(np.isfinite(amp)) or np.any(amp < 0):
+        raise UserInputError("residual amplitude_um", amplitude_um, "finite amplitudes >= 0 [µm]")
+    k = int(n_bins)
+    a = np.atleast_1d(amp)
+    phases = np.asarray(phases_rad, dtype=float).reshape(a.size, -1)
+    n_orders = phases.shape[1]
+    per_order = a[:, None] * 1e-6 * np.sqrt(2.0 / n_orders)  # Σ A²/2 = rms²
+    spec = np.zeros((a.size, k // 2 + 1), dtype=complex)
+    spec[:, 1:n_orders + 1] = 0.5 * k * per_order * np.exp(1j * phases)
+    r = np.fft.irfft(spec, n=k, axis=-1)
+    return r[0] if amp.ndim == 0 else r
+
+
+def residual_orders(n_bins: int, max_order: int = MAX_ORDER) -> int:
+    """Orders of a residual profile: ``min(max_order, (n_bins - 1) // 2)`` (checked)."""
+    k = int(n_bins)
+    if k < 3:
+        raise UserInputError("n_bins", n_bins, "at least 3 samples per revolution")
+    n_orders = min(int(max_order), (k - 1) // 2)
+    if n_orders < 1:
+        raise UserInputError("max_order", max_order, "an order >= 1")
+    return n_orders
 
 
 def draw_residual_profile(amplitude_um, n_bins: int, rng: np.random.Generator,
@@ -176,7 +269,8 @@ def draw_residual_profile(amplitude_um, n_bins: int, rng: np.random.Generator,
     n_bins : int
         Samples per revolution K (>= 3).
     rng : numpy.random.Generator
-        Draws ``n_orders`` uniforms per wheel (the phases).
+        Draws ``n_orders`` uniforms per wheel (the phases). A fleet run uses
+        :func:`draw_maintenance_residuals` (keyed phases) instead.
 
     Returns
     -------
@@ -184,18 +278,20 @@ def draw_residual_profile(amplitude_um, n_bins: int, rng: np.random.Generator,
         Deviation ``r(θ_k) - r̄`` at ``θ_k = 2π k / K``, mean 0 [m].
     """
     amp = np.asarray(amplitude_um, dtype=float)
-    if amp.ndim > 1 or not np.all(np.isfinite(amp)) or np.any(amp < 0):
-        raise UserInputError("residual amplitude_um", amplitude_um, "finite amplitudes >= 0 [µm]")
-    k = int(n_bins)
-    if k < 3:
-        raise UserInputError("n_bins", n_bins, "at least 3 samples per revolution")
-    n_orders = min(int(max_order), (k - 1) // 2)
-    if n_orders < 1:
-        raise UserInputError("max_order", max_order, "an order >= 1")
-    a = np.atleast_1d(amp)
-    phases = 2.0 * np.pi * rng.random((a.size, n_orders))
-    per_order = a[:, None] * 1e-6 * np.sqrt(2.0 / n_orders)  # Σ A²/2 = rms²
-    spec = np.zeros((a.size, k // 2 + 1), dtype=complex)
-    spec[:, 1:n_orders + 1] = 0.5 * k * per_order * np.exp(1j * phases)
-    r = np.fft.irfft(spec, n=k, axis=-1)
-    return r[0] if amp.ndim == 0 else r
+    n_orders = residual_orders(n_bins, max_order)
+    phases = 2.0 * np.pi * rng.random((np.atleast_1d(amp).size, n_orders))
+    return residual_from_phases(amp, phases, n_bins)
+
+
+def draw_maintenance_residuals(config: FleetConfig, wheel_ids, step: int, n_bins: int) -> np.ndarray:
+    """Residual profiles [m], (n, n_bins), of the wheels ``wheel_ids`` maintained in step
+    ``step``: rms from ``maintenance.residual_roughness_um`` (uniform keyed on (wheel,
+    step)), phases keyed on (wheel, step, order); see :func:`draw_residual_profile`."""
+    seed = config.run.seed
+    ids = np.asarray(wheel_ids, dtype=np.int64)
+    n_orders = residual_orders(n_bins)
+    amp_um = distribution_ppf(config.maintenance.residual_roughness_um,
+                              uniforms(seed, "residual_rms", ids, int(step)))
+    orders = np.arange(1, n_orders + 1, dtype=np.int64)
+    phases = 2.0 * np.pi * uniforms(seed, "residual_phase", ids[:, None], int(step), orders[None, :])
+    return residual_from_phases(amp_um, phases.reshape(ids.size, n_orders), n_bins).reshape(ids.size, -1)

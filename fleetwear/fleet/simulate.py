@@ -79,8 +79,6 @@ import numpy as np
 
 from ..errors import UserInputError
 from .config import MAX_ORDER, FleetConfig
-from .sampling import (draw_residual_profile, draw_step_speeds, make_rng, sample_distribution,
-                       sample_fleet)
 
 DOMINANT_BAND = (10, 40)
 """Orders searched for the dominant order of a wheel (``dominant_order`` column)."""
@@ -104,8 +102,9 @@ DEFAULT_LINE_METHOD = "spectral"  # FFT peak, interpolated (sub-Hz); 40x faster 
 """``line_method`` of :func:`run_fleet` and :func:`simulate_into` when not given."""
 
 RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "summary.json",
-             "report.html")
-"""Files of a run directory, as :func:`run_fleet` writes them."""
+             "report.html", "run.json")
+"""Entries of a complete run directory, as :func:`run_fleet` writes them (the three tables
+are dataset directories, see :mod:`fleetwear.io.parquet`)."""
 
 _EVENT_NONE, _EVENT_REPROFILE, _EVENT_REPLACE = 0, 1, 2   # codes into io.parquet.EVENT_VALUES
 _REASON_INTERVAL, _REASON_THRESHOLD, _REASON_SCRAP = 0, 1, 2  # codes into REASON_VALUES
@@ -209,7 +208,7 @@ def _is_replaceable(path: Path) -> bool:
     if not path.is_dir() or path.is_symlink():
         return False
     entries = {p.name for p in path.iterdir()}
-    return not entries or "lifecycle.parquet" in entries
+    return not entries or "lifecycle.parquet" in entries or "run.json" in entries
 
 
 def check_out_dir(out_dir, force: bool = False) -> Path:
@@ -221,7 +220,7 @@ def check_out_dir(out_dir, force: bool = False) -> Path:
                                  "(pass --force to replace an earlier run)")
         if not _is_replaceable(out):
             raise UserInputError("--out", str(out), "with --force, an earlier run directory "
-                                 "(one with lifecycle.parquet) or an empty directory; refusing "
+                                 "(one with lifecycle.parquet or run.json) or an empty directory; refusing "
                                  "to replace anything else")
     if out.name in ("", ".", ".."):
         raise UserInputError("--out", str(out), "a directory name (not '.' or '..')")
@@ -248,7 +247,7 @@ def _umask_permissions(run_dir: Path) -> None:
             p.chmod(0o666 & ~mask)
 
 
-# -- the run -----------------------------------------------------------------------------
+# -- one shard, step by step ---------------------------------------------------------------
 
 def _engine(params, threads: int):
     """A TaichiEngine, initialising Taichi with ``threads`` unless it already runs."""
@@ -263,140 +262,255 @@ def _engine(params, threads: int):
     return TaichiEngine(params), _taichi.active_threads()
 
 
-def _progress(iterable, config, progress: bool):
-    from tqdm import tqdm
-    disable = not progress or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
-    return tqdm(iterable, total=config.run.n_steps, unit="step", disable=disable,
-                desc=f"{config.name}: {config.fleet.wheels} wheels", dynamic_ncols=True)
+def window_duration_s(config: FleetConfig) -> float:
+    """Length [s] of every dynamics window of a run, from the config alone.
 
+    ``run.window_revolutions`` turns at the lowest rotation frequency the config can
+    produce: the lowest speed :func:`~fleetwear.fleet.sampling.draw_step_speeds` can draw
+    (:func:`~fleetwear.fleet.sampling.speed_range_kmh`: cruise speed minus 3 sd, at least
+    1 km/h) on the largest diameter a wheel can have (the top of
+    ``fleet.initial_diameter_mm`` or ``maintenance.replacement_diameter_mm``). Every wheel
+    turns at least ``window_revolutions`` times, and the window does not depend on which
+    wheels share a batch, so a wheel's rows are the same in any shard.
+    """
+    from ..physics.wheel import rotation_frequency
+    from .sampling import speed_range_kmh
+    v_min_kmh = speed_range_kmh(config)[0]
+    d_max_mm = max(config.fleet.initial_diameter_mm.support()[1],
+                   config.maintenance.replacement_diameter_mm)
+    f_min_hz = float(rotation_frequency(v_min_kmh / 3.6, 1e-3 * d_max_mm))
+    return config.run.window_revolutions / f_min_hz
+
+
+STEP_HOOK = None
+"""Test hook: ``STEP_HOOK(step, wheel_id, profiles)`` is called after each step's wear is
+applied (it may corrupt ``profiles`` to provoke a non-finite wheel); None in a real run."""
+
+
+class ShardSimulator:
+    """The mileage-step loop of :func:`simulate_into` for one set of wheels (a shard).
+
+    Parameters
+    ----------
+    config : FleetConfig
+    wheel_id : (n,) int array
+        The shard's wheels. Their rows do not depend on which other wheels are simulated
+        with them: draws are keyed on the wheel (:mod:`fleetwear.fleet.streams`) and the
+        window length comes from the config (:func:`window_duration_s`).
+    line_method : see :data:`LINE_METHODS`
+    """
+
+    def __init__(self, config: FleetConfig, wheel_id, line_method: str = DEFAULT_LINE_METHOD):
+        from ..analysis.polygon_growth import N_BINS
+        from ..io.parquet import N_ORDER_LEVELS
+        from .sampling import sample_fleet
+        if line_method not in LINE_METHODS:
+            raise UserInputError("line_method", line_method, f"one of {', '.join(LINE_METHODS)}")
+        self.config, self.line_method = config, line_method
+        self.wheel_id = np.asarray(wheel_id, dtype=np.int32)
+        self.sample = sample_fleet(config, self.wheel_id)
+        self.params = config.physics.parameters
+        self.kc = float(self.params.contact_stiffness_n_per_m) if config.physics.contact_feedback else 0.0
+        self.engine, self.threads = _engine(self.params, config.run.threads)
+        self.n_bins = N_BINS
+        self.n_orders = min(MAX_ORDER, N_ORDER_LEVELS)
+        self.duration_s = window_duration_s(config)
+        self.kept = np.flatnonzero(np.isin(self.wheel_id, profile_sample_ids(config.fleet.wheels)))
+
+    def initial_state(self):
+        """Round wheels of the drawn diameters, no distance yet (the run's step 0)."""
+        from .checkpoint import ShardState
+        n = self.wheel_id.size
+        return ShardState(next_step=0, diameter_m=1e-3 * self.sample.diameter_mm.copy(),
+                          deviation_m=np.zeros((n, self.n_bins)), distance_km=np.zeros(n),
+                          since_reprofile_km=np.zeros(n), nonfinite=np.zeros(n, dtype=bool))
+
+    def step(self, state, step: int, check_invariants: bool = False):
+        """Simulate mileage step ``step`` from ``state`` (updated in place, ``next_step``
+        included); returns the (lifecycle, events, profiles) columns of the step."""
+        from ..analysis.polygon_growth import WheelProfiles, apply_window_wear, wear_window
+        from ..engine.batch import WheelBatch
+        from ..io.parquet import N_ORDER_LEVELS
+        from ..physics import polygon
+        from .sampling import draw_maintenance_residuals, draw_step_speeds
+        config, params, kc, sample = self.config, self.params, self.kc, self.sample
+        wheel_id, n, n_orders = self.wheel_id, self.wheel_id.size, self.n_orders
+        step_km, horizon = float(config.run.step_km), float(config.run.horizon_km)
+        km = min(step_km, horizon - step * step_km)
+        profiles = WheelProfiles(state.diameter_m, state.deviation_m)   # updated in place
+        distance, since, bad = state.distance_km, state.since_reprofile_km, state.nonfinite
+
+        speed_kmh = draw_step_speeds(config, sample, step)
+        batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=sample.load_n,
+                                       damping_ratio=sample.damping_ratio,
+                                       diameter_m=profiles.diameter_m)
+        res = wear_window(self.engine, params, batch, profiles, config.run.window_revolutions,
+                          contact_stiffness_n_per_m=kc, record_every=LINE_RECORD_EVERY,
+                          duration_s=self.duration_s)
+        if check_invariants:
+            d_before, r_before = profiles.diameter_m.copy(), profiles.radius_m
+        # the profile's quasi-static feedback is integrated over the step (kc > 0 only)
+        fb = {"contact_stiffness_n_per_m": kc, "load_n": batch.load_n} if kc > 0 else {}
+        wear_m = apply_window_wear(params, profiles, res, km, **fb)
+        if STEP_HOOK is not None:
+            STEP_HOOK(step, wheel_id, profiles)
+        with np.errstate(invalid="ignore"):
+            finite = (np.isfinite(profiles.diameter_m) & np.isfinite(profiles.deviation_m).all(axis=1)
+                      & np.isfinite(wear_m))
+        bad |= ~finite
+        if bad.any():
+            # freeze a non-finite wheel: a round wheel stands in for it in later windows (so
+            # that the engine always sees finite inputs); its rows say "nonfinite", NaN values
+            profiles.diameter_m[bad] = 1e-3 * config.maintenance.replacement_diameter_mm
+            profiles.deviation_m[bad] = 0.0
+        if check_invariants:
+            ok = ~bad
+            assert np.all(profiles.diameter_m[ok] <= d_before[ok]), "diameter grew in a step"
+            assert np.all(profiles.radius_m[ok] <= r_before[ok] + 1e-15), "r(θ) grew in a step"
+            del r_before
+        se = res.self_excited() & ~bad
+        freq = creep_force_line_hz(params, res, se, self.line_method)
+        distance[~bad] += km
+        since[~bad] += km
+
+        # maintenance, on the state after the step's wear
+        spectrum = polygon.order_spectrum(profiles.deviation_m)
+        levels = polygon.order_level_db(spectrum[:, 1:n_orders + 1])
+        dom_before, amp_before = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND)
+        plan = plan_maintenance(config, profiles.diameter_m, profiles.deviation_m, levels, since)
+        plan.event[bad] = _EVENT_NONE
+        hit = np.flatnonzero(plan.maintained)
+        events = {
+            "wheel_id": wheel_id[hit], "step": np.full(hit.size, step, dtype=np.int32),
+            "distance_km": distance[hit].copy(), "event": plan.event[hit],
+            "diameter_before_mm": 1e3 * profiles.diameter_m[hit],
+            "diameter_after_mm": 1e3 * plan.diameter_after_m[hit],
+            "polygon_level_db": polygon.order_level_db(amp_before[hit]),
+            "reason": plan.reason[hit],
+        }
+        if hit.size:
+            residual = draw_maintenance_residuals(config, wheel_id[hit], step, self.n_bins)
+            profiles.diameter_m[hit] = plan.diameter_after_m[hit]
+            profiles.deviation_m[hit] = residual
+            since[hit] = 0.0
+            distance[hit[plan.event[hit] == _EVENT_REPLACE]] = 0.0
+            spectrum[hit] = polygon.order_spectrum(residual)
+            levels[hit] = polygon.order_level_db(spectrum[hit, 1:n_orders + 1])
+        dom, amp = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND) if hit.size \
+            else (dom_before, amp_before)
+        if n_orders < N_ORDER_LEVELS:
+            levels = np.pad(levels, ((0, 0), (0, N_ORDER_LEVELS - n_orders)),
+                            constant_values=polygon.LEVEL_FLOOR_DB)
+        diameter_mm = 1e3 * profiles.diameter_m
+        amp_um, level_db = 1e6 * amp, polygon.order_level_db(amp)
+        deviation_um = 1e6 * profiles.deviation_m[self.kept]
+        if bad.any():
+            nan = np.nan
+            diameter_mm[bad], amp_um[bad], level_db[bad] = nan, nan, nan
+            wear_m[bad], levels[bad] = nan, nan
+            dom = np.where(bad, 0, dom)
+            deviation_um[bad[self.kept]] = nan
+        steps = np.full(n, step, dtype=np.int32)
+        lifecycle = {
+            "wheel_id": wheel_id, "step": steps, "distance_km": distance.copy(),
+            "distance_since_reprofile_km": since.copy(),
+            "diameter_mm": diameter_mm, "speed_kmh": speed_kmh,
+            "load_kn": sample.load_n / 1e3, "damping_ratio": sample.damping_ratio,
+            "self_excited": se, "frequency_hz": freq,
+            "dominant_order": np.asarray(dom, dtype=np.int16),
+            "polygon_amplitude_um": amp_um,
+            "polygon_level_db": level_db,
+            "mean_wear_mm": 1e3 * wear_m, "event": plan.event, "order_levels_db": levels,
+            "status": bad.astype(np.int8),
+        }
+        kept = self.kept
+        prof = {
+            "wheel_id": wheel_id[kept], "step": steps[kept], "distance_km": distance[kept],
+            "diameter_mm": diameter_mm[kept], "deviation_um": deviation_um,
+        }
+        state.diameter_m, state.deviation_m = profiles.diameter_m, profiles.deviation_m
+        state.next_step = step + 1
+        return lifecycle, events, prof
+
+
+# -- the run -----------------------------------------------------------------------------
 
 def simulate_into(config: FleetConfig, run_dir, progress: bool = True,
-                  check_invariants: bool = False, line_method: str = DEFAULT_LINE_METHOD) -> dict:
-    """Simulate ``config`` and write the Parquet files into the existing ``run_dir``.
+                  check_invariants: bool = False, line_method: str = DEFAULT_LINE_METHOD,
+                  client=None) -> dict:
+    """Simulate ``config`` and write the Parquet datasets into the existing ``run_dir``.
 
     The work of :func:`run_fleet` without the directory handling, the summary and the
-    report. Returns ``{"threads", "steps", "profile_wheels"}``.
+    report. The fleet is split into shards (:func:`fleetwear.fleet.shards.shard_layout`,
+    ``run.shard_wheels`` wheels each); every shard runs the whole horizon on its own,
+    continuing from its checkpoint when ``run_dir`` has one (``--resume``). With a Dask
+    ``client`` the shards run as tasks on its workers
+    (:func:`fleetwear.fleet.distributed.run_shards`), else one after the other here.
+    Returns ``{"threads", "steps", "profile_wheels", "shards", "shard_wheels"}``.
     """
-    from ..analysis.polygon_growth import N_BINS, WheelProfiles, apply_window_wear, wear_window
-    from ..engine.batch import WheelBatch
-    from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS, LifecycleWriter
-    from ..io.profiles import profiles_schema
-    from ..physics import polygon
-
+    from . import shards as sh
+    if line_method not in LINE_METHODS:
+        raise UserInputError("line_method", line_method, f"one of {', '.join(LINE_METHODS)}")
     run_dir = Path(run_dir)
-    rng = make_rng(config)
-    sample = sample_fleet(config, rng)          # first: summary.py re-draws daily km this way
-    params = config.physics.parameters
-    kc = float(params.contact_stiffness_n_per_m) if config.physics.contact_feedback else 0.0
-    engine, threads = _engine(params, config.run.threads)
-    n, n_bins = sample.n_wheels, N_BINS
-    n_orders = min(MAX_ORDER, N_ORDER_LEVELS)
-    maint = config.maintenance
-    step_km, horizon = float(config.run.step_km), float(config.run.horizon_km)
+    layout = sh.shard_layout(config.fleet.wheels, sh.shard_size(config))
+    if client is not None:
+        from .distributed import run_shards
+        results = run_shards(client, config, run_dir, layout, line_method=line_method,
+                             check_invariants=check_invariants, progress=progress)
+    else:
+        results = []
+        bar = _progress(config, progress, total=config.run.n_steps * len(layout))
+        for spec in layout:
+            results.append(sh.run_shard(config, run_dir, spec, line_method=line_method,
+                                        check_invariants=check_invariants, on_step=bar.update))
+        bar.close()
+    return {"threads": max(r["threads"] for r in results), "steps": config.run.n_steps,
+            "profile_wheels": int(sum(r["profile_wheels"] for r in results)),
+            "shards": len(layout), "shard_wheels": layout[0].n_wheels}
 
-    profiles = WheelProfiles.round(1e-3 * sample.diameter_mm, n_bins)
-    distance = np.zeros(n)
-    since = np.zeros(n)
-    wheel_id = sample.wheel_id.astype(np.int32)
-    load_kn = sample.load_n / 1e3
-    kept = profile_sample_ids(n)
 
-    with LifecycleWriter(run_dir / "lifecycle.parquet", LIFECYCLE_SCHEMA, config=config) as lc_w, \
-            LifecycleWriter(run_dir / "events.parquet", EVENTS_SCHEMA, config=config) as ev_w, \
-            LifecycleWriter(run_dir / "profiles.parquet", profiles_schema(n_bins), config=config,
-                            metadata={"fleetwear.profile_wheels": kept.tolist()}) as pr_w:
-        for step in _progress(range(config.run.n_steps), config, progress):
-            km = min(step_km, horizon - step * step_km)
-            speed_kmh = draw_step_speeds(config, sample, rng)
-            batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=sample.load_n,
-                                           damping_ratio=sample.damping_ratio,
-                                           diameter_m=profiles.diameter_m)
-            res = wear_window(engine, params, batch, profiles, config.run.window_revolutions,
-                              contact_stiffness_n_per_m=kc,
-                              record_every=LINE_RECORD_EVERY)
-            if check_invariants:
-                d_before, r_before = profiles.diameter_m.copy(), profiles.radius_m
-            # the profile's quasi-static feedback is integrated over the step (kc > 0 only)
-            fb = {"contact_stiffness_n_per_m": kc, "load_n": batch.load_n} if kc > 0 else {}
-            wear_m = apply_window_wear(params, profiles, res, km, **fb)
-            if check_invariants:
-                assert np.all(profiles.diameter_m <= d_before), "diameter grew in a step"
-                assert np.all(profiles.radius_m <= r_before + 1e-15), "r(θ) grew in a step"
-                del r_before
-            se = res.self_excited()
-            freq = creep_force_line_hz(params, res, se, line_method)
-            distance += km
-            since += km
-
-            # maintenance, on the state after the step's wear
-            spectrum = polygon.order_spectrum(profiles.deviation_m)
-            levels = polygon.order_level_db(spectrum[:, 1:n_orders + 1])
-            dom_before, amp_before = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND)
-            plan = plan_maintenance(config, profiles.diameter_m, profiles.deviation_m, levels, since)
-            hit = np.flatnonzero(plan.maintained)
-            if hit.size:
-                ev_w.write({
-                    "wheel_id": wheel_id[hit], "step": np.full(hit.size, step, dtype=np.int32),
-                    "distance_km": distance[hit].copy(), "event": plan.event[hit],
-                    "diameter_before_mm": 1e3 * profiles.diameter_m[hit],
-                    "diameter_after_mm": 1e3 * plan.diameter_after_m[hit],
-                    "polygon_level_db": polygon.order_level_db(amp_before[hit]),
-                    "reason": plan.reason[hit],
-                })
-                amp_um = sample_distribution(maint.residual_roughness_um, hit.size, rng)
-                residual = draw_residual_profile(amp_um, n_bins, rng)
-                profiles.diameter_m[hit] = plan.diameter_after_m[hit]
-                profiles.deviation_m[hit] = residual
-                since[hit] = 0.0
-                distance[hit[plan.event[hit] == _EVENT_REPLACE]] = 0.0
-                spectrum[hit] = polygon.order_spectrum(residual)
-                levels[hit] = polygon.order_level_db(spectrum[hit, 1:n_orders + 1])
-            dom, amp = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND) if hit.size \
-                else (dom_before, amp_before)
-            if n_orders < N_ORDER_LEVELS:
-                levels = np.pad(levels, ((0, 0), (0, N_ORDER_LEVELS - n_orders)),
-                                constant_values=polygon.LEVEL_FLOOR_DB)
-
-            steps = np.full(n, step, dtype=np.int32)
-            lc_w.write({
-                "wheel_id": wheel_id, "step": steps, "distance_km": distance.copy(),
-                "distance_since_reprofile_km": since.copy(),
-                "diameter_mm": 1e3 * profiles.diameter_m, "speed_kmh": speed_kmh,
-                "load_kn": load_kn, "damping_ratio": sample.damping_ratio,
-                "self_excited": se, "frequency_hz": freq,
-                "dominant_order": np.asarray(dom, dtype=np.int16),
-                "polygon_amplitude_um": 1e6 * amp,
-                "polygon_level_db": polygon.order_level_db(amp),
-                "mean_wear_mm": 1e3 * wear_m, "event": plan.event, "order_levels_db": levels,
-            })
-            pr_w.write({
-                "wheel_id": wheel_id[kept], "step": steps[kept], "distance_km": distance[kept],
-                "diameter_mm": 1e3 * profiles.diameter_m[kept],
-                "deviation_um": 1e6 * profiles.deviation_m[kept],
-            })
-    return {"threads": threads, "steps": config.run.n_steps, "profile_wheels": int(kept.size)}
+def _progress(config, progress: bool, total: int):
+    from tqdm import tqdm
+    disable = not progress or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
+    return tqdm(total=total, unit="step", disable=disable, dynamic_ncols=True,
+                desc=f"{config.name}: {config.fleet.wheels} wheels")
 
 
 def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=None) -> dict:
-    """``summarise`` of the Parquet files in ``run_dir`` with the field check (no writing)."""
-    import pyarrow.parquet as pq
-
+    """``summarise`` of the Parquet datasets in ``run_dir`` with the field check (no writing)."""
     from ..io.field import read_field_cases
+    from ..io.parquet import read_table
     from ..report.rundir import DEFAULT_FIELD_FILE
     from .summary import LIFECYCLE_COLUMNS, summarise
     run_dir = Path(run_dir)
     field_file = DEFAULT_FIELD_FILE if field_file is None else Path(field_file)
     cases = read_field_cases(field_file) if field_file.is_file() else None
-    lc = pq.read_table(run_dir / "lifecycle.parquet", columns=list(LIFECYCLE_COLUMNS)).to_pandas()
-    ev = pq.read_table(run_dir / "events.parquet").to_pandas()
+    lc = read_table(run_dir / "lifecycle.parquet", columns=[*LIFECYCLE_COLUMNS, "status"]).to_pandas()
+    ev = read_table(run_dir / "events.parquet").to_pandas()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return summarise(lc, ev, config, cases, wall_time_s=wall_time_s)
 
 
+def _write_report(run_dir: Path, field_file) -> None:
+    """report.html, written to a temporary name and renamed."""
+    from ..report.html import build_report
+    from .checkpoint import atomic_write_bytes
+    fd, tmp = tempfile.mkstemp(prefix=".report.html.", suffix=".tmp", dir=run_dir)
+    os.close(fd)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            build_report(run_dir, out_path=tmp, allow_incomplete=True,
+                         **({} if field_file is None else {"field_file": field_file}))
+        atomic_write_bytes(run_dir / "report.html", Path(tmp).read_bytes())
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
 def run_fleet(config: FleetConfig, out_dir, progress: bool = True, *, force: bool = False,
-              field_file=None, report: bool = True, check_invariants: bool = False,
-              line_method: str = DEFAULT_LINE_METHOD) -> dict:
+              resume: bool = False, client=None, field_file=None, report: bool = True,
+              check_invariants: bool = False, line_method: str = DEFAULT_LINE_METHOD) -> dict:
     """Simulate a fleet's wheel lifecycle and write a run directory; returns the summary.
 
     Parameters
@@ -405,10 +519,16 @@ def run_fleet(config: FleetConfig, out_dir, progress: bool = True, *, force: boo
         The checked config, CLI overrides applied (:meth:`FleetConfig.with_overrides`).
     out_dir : str or Path
         The run directory to create (its parents are created). It must not exist, unless
-        ``force``: then an earlier run directory (or an empty directory) there is replaced,
-        and only once the new run is complete.
+        ``force`` (an earlier run directory, complete or not, or an empty directory there
+        is deleted first) or ``resume``.
     progress : bool
-        A tqdm bar over the steps on stderr (only when stderr is a terminal).
+        A tqdm bar on stderr (only when stderr is a terminal).
+    resume : bool
+        Continue the interrupted run in ``out_dir`` from its checkpoints
+        (:mod:`fleetwear.fleet.checkpoint`); the config must be the one it was started
+        with (``run.threads`` may differ) and the shard layout stays the stored one.
+    client : dask.distributed.Client, optional
+        Run the shards as tasks on this cluster (:mod:`fleetwear.fleet.distributed`).
     field_file : path, optional
         Field cases for the field check (default: Dong & Cao 2022, Table 1).
     report : bool
@@ -419,58 +539,107 @@ def run_fleet(config: FleetConfig, out_dir, progress: bool = True, *, force: boo
     line_method : {"refined", "spectral"}
         How f1 (``frequency_hz``) is measured, see :data:`LINE_METHODS`.
 
+    The directory is marked incomplete (``run.json``: ``"complete": false``) until the
+    summary and the report are written; ``fleetwear report`` refuses it until then. A run
+    that fails before its first checkpoint removes what it wrote; after it, the
+    directory stays, resumable with ``resume``.
+
     Returns
     -------
     dict
         The summary (:func:`fleetwear.fleet.summary.summarise`, with ``field_check``),
-        plus ``threads`` (the engine's CPU threads) and ``steps``, as written to
-        ``summary.json``; and ``run_dir`` (the path, not in the file).
+        plus ``threads`` (the engine's CPU threads), ``steps``, ``shards`` and
+        ``shard_wheels``, as written to ``summary.json``; and ``run_dir`` (the path,
+        not in the file).
 
     Raises
     ------
     UserInputError
-        ``out_dir`` exists (without ``force``), or ``force`` would replace something that
-        is not a run directory. Nothing is written then.
+        ``out_dir`` exists (without ``force``), ``force`` would replace something that
+        is not a run directory, or ``resume`` finds no resumable run of this config.
+        Nothing is written then.
     """
+    from .. import __version__
+    from . import checkpoint as ck
+    from .shards import shard_size
     from .summary import write_summary
     t0 = time.perf_counter()
     if line_method not in LINE_METHODS:
         raise UserInputError("line_method", line_method, f"one of {', '.join(LINE_METHODS)}")
-    out = check_out_dir(out_dir, force)
-    created = _make_parents(out.parent)
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    run_dir = work / out.name     # the final name already, so the report's labels are right
-    old = work / (out.name + ".old")
+    if resume:
+        out, info = check_resume_dir(out_dir, config, line_method)
+        config = _with_stored_layout(config, info)
+        created = []
+    else:
+        out = check_out_dir(out_dir, force)
+        created = _make_parents(out.parent)
+        if out.exists():
+            shutil.rmtree(out)          # --force: checked above to be a run or empty directory
+        out.mkdir()
+        info = {"format": ck.RUN_FORMAT, "complete": False, "config_name": config.name,
+                "config_fingerprint": ck.config_fingerprint(config), "wheels": config.fleet.wheels,
+                "steps": config.run.n_steps, "shard_wheels": shard_size(config, client),
+                "checkpoint_every": config.run.checkpoint_every, "line_method": line_method,
+                "fleetwear_version": __version__}
+        config = _with_stored_layout(config, info)
+        ck.write_run_info(out, info)
     try:
-        run_dir.mkdir()
-        info = simulate_into(config, run_dir, progress=progress, check_invariants=check_invariants,
-                             line_method=line_method)
-        summary = summarise_run(config, run_dir, wall_time_s=time.perf_counter() - t0,
+        sim_info = simulate_into(config, out, progress=progress, check_invariants=check_invariants,
+                                 line_method=line_method, client=client)
+        summary = summarise_run(config, out, wall_time_s=time.perf_counter() - t0,
                                 field_file=field_file)
-        summary["threads"] = info["threads"]
-        summary["steps"] = info["steps"]
-        summary["line_method"] = line_method
-        write_summary(summary, run_dir / "summary.json")
+        summary.update(threads=sim_info["threads"], steps=sim_info["steps"], line_method=line_method,
+                       shards=sim_info["shards"], shard_wheels=sim_info["shard_wheels"])
+        write_summary(summary, out / "summary.json")
         if report:
-            from ..report.html import build_report
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                build_report(run_dir, **({} if field_file is None else {"field_file": field_file}))
-        _umask_permissions(run_dir)
-        if out.exists() or out.is_symlink():
-            check_out_dir(out, force)   # it may have changed while we ran
-            os.replace(out, old)
-        os.replace(run_dir, out)
+            _write_report(out, field_file)
+        _umask_permissions(out)
+        ck.write_run_info(out, {**info, "complete": True})
+        shutil.rmtree(out / ck.CHECKPOINT_DIR, ignore_errors=True)   # the run is final now
     except BaseException:
-        if old.exists() and not out.exists():
-            os.replace(old, out)        # put the earlier run back
-        shutil.rmtree(work, ignore_errors=True)
-        for p in reversed(created):
-            try:
-                p.rmdir()
-            except OSError:
-                break
+        if not resume and not ck.committed_checkpoints(out):
+            shutil.rmtree(out, ignore_errors=True)   # nothing to resume: leave nothing
+            for p in reversed(created):
+                try:
+                    p.rmdir()
+                except OSError:
+                    break
         raise
-    shutil.rmtree(work, ignore_errors=True)
     summary["run_dir"] = str(out)
     return summary
+
+
+def _with_stored_layout(config: FleetConfig, info: dict) -> FleetConfig:
+    """``config`` with the shard size of ``run.json`` (the layout of its parts)."""
+    import dataclasses
+    return dataclasses.replace(config, run=dataclasses.replace(
+        config.run, shard_wheels=int(info["shard_wheels"])))
+
+
+def check_resume_dir(out_dir, config: FleetConfig, line_method: str = DEFAULT_LINE_METHOD):
+    """Check that ``out_dir`` holds an interrupted run of ``config`` with a checkpoint;
+    returns ``(path, run.json contents)`` or raises :class:`UserInputError`."""
+    from . import checkpoint as ck
+    out = Path(out_dir)
+    info = ck.read_run_info(out) if out.is_dir() else None
+    if info is None:
+        raise UserInputError("--resume", str(out), "a run directory started by `fleetwear run` "
+                             "(with run.json) to continue")
+    if info.get("complete"):
+        raise UserInputError("--resume", str(out), "an interrupted run; this one is complete "
+                             "(nothing to resume)")
+    if info.get("config_fingerprint") != ck.config_fingerprint(config):
+        raise UserInputError("--resume", str(out), "a run of the same config and overrides "
+                             f"(it was started from a different {info.get('config_name')!r} config; "
+                             "run without --resume, with --force, to start again)")
+    if info.get("line_method") != line_method:
+        raise UserInputError("--resume", str(out), f"line_method {info.get('line_method')!r} "
+                             "as the run was started with")
+    stored = int(info["shard_wheels"])
+    if config.run.shard_wheels is not None and config.run.shard_wheels != stored:
+        raise UserInputError("--shard-wheels", config.run.shard_wheels,
+                             f"the run's own shard size {stored} on --resume (or leave it out)")
+    if not ck.committed_checkpoints(out):
+        raise UserInputError("--resume", str(out), "a run with at least one checkpoint; it was "
+                             "interrupted before its first one (start again with --force)")
+    return out, info

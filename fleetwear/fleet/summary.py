@@ -18,6 +18,9 @@
 * ``polygon_level_db`` – mean, median and 95th percentile of ``polygon_level_db`` over
   all lifecycle rows (wheel-steps) [dB re 1 µm].
 * ``median_frequency_hz`` – median ``frequency_hz`` of the self-excited rows (None if none).
+* ``nonfinite_wheels`` – wheel positions whose state went NaN or infinite (a ``status`` of
+  ``nonfinite`` in some row). All their rows and events are left out of every other
+  entry (``wheels`` counts the others).
 
 Field check
 -----------
@@ -53,8 +56,8 @@ measured as ``x = (step + 1) × run.step_km`` (the end of the step).
 The mean is over all physical wheels seen. Years: each wheel's life km / (365 × the
 daily km of its position). The daily km is, in this order of preference, a ``daily_km``
 column of the lifecycle table, the ``daily_km`` argument, or the fleet re-drawn with
-``sample_fleet(config, make_rng(config))`` (the sampling contract of
-:mod:`fleetwear.fleet.sampling`: routes and daily km are the first draws of the seed),
+``sample_fleet(config)`` (the sampling contract of :mod:`fleetwear.fleet.sampling`:
+routes and daily km are keyed on (seed, trainset)),
 or, when the config's fleet is smaller than the table's, ``E[operation.daily_km]``.
 ``life_estimate`` in the summary says how many lives were fully observed.
 """
@@ -79,7 +82,7 @@ DIAMETER_BAND_MM = 20.0
 SUMMARY_KEYS = ("config_name", "wheels", "horizon_km", "reprofilings_per_wheel_per_million_km",
                 "replacements_per_wheel_per_million_km", "mean_wheel_life_km",
                 "mean_wheel_life_years", "share_self_excited", "dominant_order_by_diameter_band",
-                "field_check", "polygon_level_db", "wall_time_s")
+                "field_check", "polygon_level_db", "wall_time_s", "nonfinite_wheels")
 """Keys every summary has (more may follow)."""
 
 LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_since_reprofile_km", "diameter_mm",
@@ -173,9 +176,9 @@ def _daily_km_per_wheel(lifecycle_df, config, wheel_ids, daily_km):
             return np.full(len(wheel_ids), float(arr)), "argument daily_km"
         return arr[np.asarray(wheel_ids, dtype=np.int64)], "argument daily_km"
     if len(wheel_ids) and int(np.max(wheel_ids)) < config.fleet.wheels and int(np.min(wheel_ids)) >= 0:
-        from .sampling import make_rng, sample_fleet
-        fs = sample_fleet(config, make_rng(config))
-        return fs.daily_km[np.asarray(wheel_ids, dtype=np.int64)], "sample_fleet(config, make_rng(config))"
+        from .sampling import sample_fleet
+        fs = sample_fleet(config, np.asarray(wheel_ids, dtype=np.int64))
+        return fs.daily_km, "sample_fleet(config)"
     return (np.full(len(wheel_ids), config.operation.daily_km.expected_value()),
             "E[operation.daily_km]")
 
@@ -280,8 +283,9 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     Missing values (no self-excited row, no wheel life) are None, never NaN, so the dict
     goes through :func:`json.dumps` as strict JSON. See the module docstring for every entry.
     """
-    lc = lifecycle_df
-    ev = events_df if events_df is not None else pd.DataFrame({"event": pd.Series([], dtype=str)})
+    lc, ev, n_nonfinite = _without_nonfinite(lifecycle_df, events_df)
+    events_df = ev
+    ev = ev if ev is not None else pd.DataFrame({"event": pd.Series([], dtype=str)})
     n_wheels = int(lc["wheel_id"].nunique()) if len(lc) else int(config.fleet.wheels)
     n_steps = int(lc["step"].max()) + 1 if len(lc) else 0
     horizon = min(float(config.run.horizon_km), n_steps * float(config.run.step_km))
@@ -336,14 +340,30 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         "median_frequency_hz": _num(np.median(freq)) if freq.size else None,
         "events": {"reprofile": n_reprofile, "replace": n_replace},
         "life_estimate": basis,
+        "nonfinite_wheels": n_nonfinite,
     }
 
 
+def _without_nonfinite(lifecycle_df, events_df):
+    """The tables without the wheels flagged ``nonfinite`` in some row, and their count."""
+    if "status" not in lifecycle_df.columns or not len(lifecycle_df):
+        return lifecycle_df, events_df, 0
+    bad = _is(lifecycle_df["status"], "nonfinite")
+    if not bad.any():
+        return lifecycle_df, events_df, 0
+    ids = np.unique(lifecycle_df["wheel_id"].to_numpy()[bad])
+    lc = lifecycle_df[~lifecycle_df["wheel_id"].isin(ids)]
+    ev = events_df[~events_df["wheel_id"].isin(ids)] if events_df is not None and len(events_df) else events_df
+    return lc, ev, int(ids.size)
+
+
 def write_summary(summary: dict, path) -> Path:
-    """Write a summary as strict, indented JSON (NaN/inf become null)."""
+    """Write a summary as strict, indented JSON (NaN/inf become null), to a temporary name
+    renamed onto ``path`` (a reader never sees half a file)."""
+    from .checkpoint import atomic_write_bytes
     path = Path(path)
-    path.write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n",
-                    encoding="utf-8")
+    text = json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
+    atomic_write_bytes(path, text.encode("utf-8"))
     return path
 
 

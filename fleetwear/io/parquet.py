@@ -12,6 +12,15 @@ file in the target directory and renames it onto ``path`` only when the ``with``
 ends without an exception: a run that fails leaves no half-written file (and an older
 file at ``path`` untouched).
 
+A fleet run writes each table as a **partitioned dataset**: a directory
+``lifecycle.parquet/`` holding ``shard=KKKKK/part-SSSSSS.parquet`` (shard K, steps from S;
+:func:`part_path`), every part written by its own :class:`LifecycleWriter`. pandas and
+pyarrow read the directory like a single file (``pd.read_parquet(path)``,
+``pq.read_table(path)``; they add the hive partition column ``shard``);
+:func:`read_table` reads a file or a dataset in shard-then-step order, checking that
+every part is a readable fleetwear file of the expected columns, without the ``shard``
+column. Hidden files (``.part-*.tmp`` being written) are ignored by all of them.
+
 File metadata (key-value, UTF-8 strings): ``fleetwear.config`` (the fleet TOML text),
 ``fleetwear.version``, ``fleetwear.seed`` and whatever else the caller passes. Read it
 back with :func:`read_metadata`.
@@ -24,7 +33,9 @@ lifecycle: ``wheel_id`` int32, ``step`` int32 (0-based mileage step), ``distance
 ``damping_ratio`` float64, ``self_excited`` bool, ``frequency_hz`` (NaN when not
 self-excited), ``dominant_order`` int16, ``polygon_amplitude_um``, ``polygon_level_db``,
 ``mean_wear_mm`` (mean radial wear in the step) float64, ``event`` dictionary
-(:data:`EVENT_VALUES`), ``order_levels_db`` fixed-size list<float32>[40] (orders 1-40).
+(:data:`EVENT_VALUES`), ``order_levels_db`` fixed-size list<float32>[40] (orders 1-40),
+``status`` dictionary (:data:`STATUS_VALUES`: ``ok``, or ``nonfinite`` for a wheel whose
+state went NaN/inf; its measured columns are NaN from then on).
 
 events: ``wheel_id`` int32, ``step`` int32, ``distance_km`` float64, ``event`` dictionary,
 ``diameter_before_mm``, ``diameter_after_mm``, ``polygon_level_db`` float64, ``reason``
@@ -50,8 +61,13 @@ EVENT_VALUES = ("none", "reprofile", "replace")
 REASON_VALUES = ("interval", "threshold", "scrap")
 """Dictionary of the ``reason`` column; integer codes index this tuple."""
 
+STATUS_VALUES = ("ok", "nonfinite")
+"""Dictionary of the ``status`` column: ``nonfinite`` marks a wheel whose state went NaN or
+infinite; it is frozen from that step on and left out of the summary's statistics."""
+
 _DICT_TYPE = pa.dictionary(pa.int8(), pa.string())
-_DICTIONARIES = {"event": EVENT_VALUES, "reason": REASON_VALUES}
+_DICTIONARIES = {"event": EVENT_VALUES, "reason": REASON_VALUES, "status": STATUS_VALUES}
+_DEFAULT_CODES = {"status": 0}   # columns a writer may leave out, with the code they get
 
 
 def _f(name, type_):
@@ -75,6 +91,7 @@ LIFECYCLE_SCHEMA = pa.schema([
     _f("mean_wear_mm", pa.float64()),
     _f("event", _DICT_TYPE),
     _f("order_levels_db", pa.list_(pa.float32(), N_ORDER_LEVELS)),
+    _f("status", _DICT_TYPE),
 ])
 """One row per wheel and step."""
 
@@ -146,8 +163,13 @@ def to_table(columns: dict, schema: pa.Schema) -> pa.Table:
 
     Every schema column must be present and no other. ``event``/``reason`` take strings
     or integer codes into :data:`EVENT_VALUES` / :data:`REASON_VALUES`; ``order_levels_db``
-    takes a (rows, 40) array.
+    takes a (rows, 40) array. ``status`` may be left out: every row is then ``"ok"``.
     """
+    columns = dict(columns)
+    n_first = len(next(iter(columns.values()))) if columns else 0
+    for name, code in _DEFAULT_CODES.items():   # optional columns: all rows "ok"
+        if name in schema.names and name not in columns:
+            columns[name] = np.full(n_first, code, dtype=np.int8)
     missing = [f.name for f in schema if f.name not in columns]
     extra = [k for k in columns if k not in schema.names]
     if missing or extra:
@@ -263,8 +285,15 @@ class LifecycleWriter:
 
 
 def read_metadata(path) -> dict:
-    """File metadata of a fleetwear Parquet file as ``{str: str}`` (pyarrow's own
-    ``ARROW:schema`` key left out), with ``fleetwear.seed`` as an int."""
+    """File metadata of a fleetwear Parquet file (of the first part of a dataset
+    directory) as ``{str: str}`` (pyarrow's own ``ARROW:schema`` key left out), with
+    ``fleetwear.seed`` as an int."""
+    path = Path(path)
+    if path.is_dir():
+        files = dataset_files(path)
+        if not files:
+            raise FileNotFoundError(f"{path}: a Parquet dataset directory with no part files")
+        path = files[0]
     raw = pq.read_metadata(str(path)).metadata or {}
     out = {k.decode("utf-8"): v.decode("utf-8") for k, v in raw.items() if k != b"ARROW:schema"}
     if "fleetwear.seed" in out:
@@ -273,3 +302,83 @@ def read_metadata(path) -> dict:
         except ValueError:
             pass
     return out
+
+
+# -- datasets ----------------------------------------------------------------------------
+
+def part_path(dataset_dir, shard: int, first_step: int) -> Path:
+    """``dataset_dir/shard=KKKKK/part-SSSSSS.parquet``: the part of shard ``shard`` that
+    starts at step ``first_step`` (zero-padded, so the names sort in shard and step order)."""
+    return Path(dataset_dir) / f"shard={int(shard):05d}" / f"part-{int(first_step):06d}.parquet"
+
+
+def part_first_step(path) -> int:
+    """The first step of a part file named by :func:`part_path`."""
+    return int(Path(path).stem.split("-", 1)[1])
+
+
+def dataset_files(path) -> list[Path]:
+    """The part files of a dataset directory in shard then step order (hidden files and
+    anything not named ``part-*.parquet`` left out); ``[path]`` for a single file."""
+    path = Path(path)
+    if not path.is_dir():
+        return [path]
+    return sorted(p for p in path.glob("shard=*/part-*.parquet")
+                  if p.is_file() and not p.name.startswith("."))
+
+
+def _bad_file(path, got: str, what: str):
+    from ..errors import UserInputError
+    return UserInputError(str(path), got, f"{what} written by `fleetwear run`")
+
+
+def check_parquet(path, schema: pa.Schema | None = None, what: str = "a fleetwear Parquet table"):
+    """Check a Parquet file or dataset directory before reading it; returns its part files.
+
+    Raises :class:`~fleetwear.errors.UserInputError` (one line naming the file) for a
+    missing path, an empty dataset, a file that is not Parquet or is truncated, a file
+    without fleetwear metadata (someone else's Parquet file), or one that lacks columns of
+    ``schema``.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise _bad_file(path, "no such file or directory", what)
+    files = dataset_files(path)
+    if not files:
+        raise _bad_file(path, "a directory without shard=*/part-*.parquet files", what)
+    for f in files:
+        try:
+            meta = pq.read_metadata(str(f))
+        except (pa.ArrowException, OSError) as exc:
+            first = (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise _bad_file(f, f"a truncated or corrupt Parquet file ({first})", what) from None
+        keys = set(meta.metadata or {})
+        missing_meta = [k for k in REQUIRED_METADATA if k.encode() not in keys]
+        if missing_meta:
+            raise _bad_file(f, f"a Parquet file without fleetwear metadata ({', '.join(missing_meta)})", what)
+        if schema is not None:
+            names = set(meta.schema.to_arrow_schema().names)
+            lacking = [c for c in schema.names if c not in names]
+            if lacking:
+                raise _bad_file(f, f"a Parquet file without the columns {lacking}", what)
+    return files
+
+
+def read_table(path, columns=None, schema: pa.Schema | None = None,
+               what: str = "a fleetwear Parquet table") -> pa.Table:
+    """Read a fleetwear Parquet file or dataset directory as one table (parts in shard then
+    step order, no ``shard`` column), after :func:`check_parquet`. ``columns`` not in the
+    files are left out (an older file without ``status``, say)."""
+    files = check_parquet(path, schema, what)
+    tables = []
+    for f in files:
+        try:
+            names = pq.read_schema(str(f)).names
+            cols = None if columns is None else [c for c in columns if c in names]
+            tables.append(pq.read_table(str(f), columns=cols, partitioning=None))
+        except (pa.ArrowException, OSError) as exc:
+            first = (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise _bad_file(f, f"a truncated or corrupt Parquet file ({first})", what) from None
+    if len(tables) == 1:
+        return tables[0]
+    return pa.concat_tables(tables, promote_options="default")

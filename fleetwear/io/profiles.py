@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .parquet import _f
 
@@ -62,7 +61,7 @@ def read_profiles(path, wheel_ids=None):
     Parameters
     ----------
     path : str or Path
-        A file of :func:`profiles_schema` (any K).
+        A file or dataset directory of :func:`profiles_schema` (any K).
     wheel_ids : sequence of int, optional
         Keep only these wheels.
 
@@ -74,7 +73,11 @@ def read_profiles(path, wheel_ids=None):
     deviation_um : ndarray (rows, K), float32
         ``deviation_um`` of each row [µm].
     """
-    table = pq.read_table(str(path))
+    from .parquet import read_table
+    table = read_table(path, what="a fleetwear profiles table")
+    if "deviation_um" not in table.column_names:
+        from ..errors import UserInputError
+        raise UserInputError(str(path), "no deviation_um column", "a fleetwear profiles table")
     if wheel_ids is not None:
         import pyarrow.compute as pc
         table = table.filter(pc.is_in(table["wheel_id"],

@@ -302,7 +302,8 @@ def render_report(run: RunData) -> str:
     return "\n".join(parts)
 
 
-def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None) -> Path:
+def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None, *,
+                 allow_incomplete: bool = False) -> Path:
     """Write the self-contained report of a run directory; returns its path.
 
     Parameters
@@ -314,8 +315,11 @@ def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None) -> Path:
         table itself comes from ``summary.json`` when there is one.
     out_path : str or Path, optional
         Where to write; default ``run_dir/report.html``.
+    allow_incomplete : bool
+        Also for a run still marked incomplete (``fleetwear run`` itself, before it marks
+        the run complete); otherwise such a run is refused.
     """
-    run = load_run(run_dir, field_file=field_file)
+    run = load_run(run_dir, field_file=field_file, allow_incomplete=allow_incomplete)
     out = Path(out_path) if out_path is not None else Path(run_dir) / REPORT_FILE
     out.write_text(render_report(run), encoding="utf-8")
     return out

@@ -1,0 +1,150 @@
+"""Run state on disk: ``run.json`` (the run's own metadata) and per-shard checkpoints.
+
+A run directory holds, while it runs and after it is interrupted::
+
+    run.json                          {"complete": false, ...}: see RUN_FILE
+    checkpoints/shard-00003.npz       the state of shard 3 after its last committed part
+    lifecycle.parquet/shard=00003/part-000010.parquet   steps 10 .. 10+K-1 of shard 3
+    events.parquet/...  profiles.parquet/...            the same layout
+
+A shard's checkpoint is the **commit point** of its parts: it is written (to a temporary
+name, then ``os.replace``) after the three part files of an interval of
+``run.checkpoint_every`` steps have been renamed into place, and it records
+``next_step``, the first step not yet committed. Parts that start at or after
+``next_step`` are leftovers of an interrupted interval; a resumed shard deletes them and
+writes them again (the same names, the same rows). So whatever instant a run is killed
+at, resuming it gives exactly the rows of an uninterrupted run.
+
+What a checkpoint holds (one ``.npz`` per shard): the wheels' diameters and radius
+deviations, total distance and distance since reprofiling, the non-finite flags and
+``next_step``. Nothing else is needed: the random numbers are keyed on (seed, wheel,
+step) (:mod:`fleetwear.fleet.streams`), so the RNG state *is* the step index, and every
+step's dynamics window starts again from steady sliding after a spin-up
+(:func:`~fleetwear.analysis.polygon_growth.wear_window`), so no vibration state carries
+over from one step to the next.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserInputError
+
+RUN_FILE = "run.json"
+"""The run's metadata: ``complete`` (false until the summary and report are written),
+the config fingerprint, the shard layout and the checkpoint interval."""
+
+CHECKPOINT_DIR = "checkpoints"
+RUN_FORMAT = 1
+_CHECKPOINT_FORMAT = 1
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it onto
+    ``path`` (permissions from the umask): a reader sees the old file or the new one."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def config_fingerprint(config) -> str:
+    """sha256 of what decides a run's rows: the TOML text and the overrides, except
+    ``run.threads`` and ``run.shard_wheels`` (results do not depend on them)."""
+    ov = sorted((k, v) for k, v in config.overrides if k not in ("run.threads", "run.shard_wheels"))
+    blob = json.dumps({"toml": config.toml_text, "overrides": ov}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+def write_run_info(run_dir, info: dict) -> None:
+    """Write ``run.json`` atomically."""
+    atomic_write_bytes(Path(run_dir) / RUN_FILE, (json.dumps(info, indent=2) + "\n").encode())
+
+
+def read_run_info(run_dir) -> dict | None:
+    """``run.json`` of ``run_dir``, or None when there is none (a run from before 0.2, or
+    a directory written by hand). A file that is not valid JSON is a UserInputError."""
+    p = Path(run_dir) / RUN_FILE
+    if not p.is_file():
+        return None
+    try:
+        info = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserInputError(str(p), str(exc).splitlines()[0], "the run's metadata (JSON)") from None
+    if not isinstance(info, dict) or "complete" not in info:
+        raise UserInputError(str(p), "no 'complete' key", "the run's metadata written by `fleetwear run`")
+    return info
+
+
+@dataclass
+class ShardState:
+    """The state of one shard between steps (arrays over its wheels)."""
+
+    next_step: int
+    diameter_m: np.ndarray
+    deviation_m: np.ndarray
+    distance_km: np.ndarray
+    since_reprofile_km: np.ndarray
+    nonfinite: np.ndarray         # bool: the wheel's state went NaN/inf and is frozen
+
+
+def checkpoint_path(run_dir, shard: int) -> Path:
+    return Path(run_dir) / CHECKPOINT_DIR / f"shard-{int(shard):05d}.npz"
+
+
+def save_checkpoint(run_dir, shard: int, wheel_id, state: ShardState, fingerprint: str) -> Path:
+    """Write the checkpoint of ``shard`` atomically (see the module docstring)."""
+    import io
+    path = checkpoint_path(run_dir, shard)
+    path.parent.mkdir(exist_ok=True)
+    buf = io.BytesIO()
+    np.savez(buf, format=np.int64(_CHECKPOINT_FORMAT), fingerprint=np.array(fingerprint),
+             wheel_id=np.asarray(wheel_id, dtype=np.int32), next_step=np.int64(state.next_step),
+             diameter_m=state.diameter_m, deviation_m=state.deviation_m,
+             distance_km=state.distance_km, since_reprofile_km=state.since_reprofile_km,
+             nonfinite=state.nonfinite)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def load_checkpoint(run_dir, shard: int, wheel_id, fingerprint: str) -> ShardState | None:
+    """The checkpoint of ``shard``, or None if it has none yet. One of another config or
+    other wheels is a UserInputError (the run directory belongs to another run)."""
+    path = checkpoint_path(run_dir, shard)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise UserInputError(str(path), str(exc).splitlines()[0], "a checkpoint written by fleetwear") from None
+    if int(d.get("format", -1)) != _CHECKPOINT_FORMAT or str(d["fingerprint"]) != fingerprint:
+        raise UserInputError(str(path), "a checkpoint of another config",
+                             "a checkpoint of this run's config (start again with --force)")
+    if not np.array_equal(d["wheel_id"], np.asarray(wheel_id, dtype=np.int32)):
+        raise UserInputError(str(path), "a checkpoint of other wheels", "this shard's wheels")
+    return ShardState(next_step=int(d["next_step"]), diameter_m=d["diameter_m"],
+                      deviation_m=d["deviation_m"], distance_km=d["distance_km"],
+                      since_reprofile_km=d["since_reprofile_km"], nonfinite=d["nonfinite"])
+
+
+def committed_checkpoints(run_dir) -> list[Path]:
+    """The checkpoint files of ``run_dir`` (none: nothing to resume)."""
+    d = Path(run_dir) / CHECKPOINT_DIR
+    return sorted(d.glob("shard-*.npz")) if d.is_dir() else []

@@ -1,0 +1,127 @@
+"""Run the shards of a fleet as Dask tasks (``fleetwear run --workers N | --scheduler ADDR``).
+
+Each shard (:mod:`fleetwear.fleet.shards`) is one task, :func:`_shard_task`: it imports
+fleetwear in the worker process, initialises Taichi there once (the first task of the
+process does it, with ``run.threads``; :mod:`fleetwear._taichi`), simulates its wheels over
+the whole horizon and writes its own Parquet parts and checkpoints into the run directory
+(a shared filesystem on a real cluster). Nothing but the small result dict travels back.
+
+Faults: a task whose worker process dies (killed, out of memory) is given to another
+worker by the scheduler, up to ``distributed.scheduler.allowed-failures`` times
+(:data:`ALLOWED_FAILURES` on a cluster we start); the shard then continues from its last
+checkpoint, so the output is the same as without the fault. When the scheduler gives up
+(``KilledWorker``) or a task raises, the run stops with :class:`ShardFailed`, and the run
+directory stays resumable (``--resume``).
+"""
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import uuid
+
+from ..errors import RunFailed, UserInputError
+
+ALLOWED_FAILURES = 3
+"""Worker deaths a shard's task survives on a cluster started by :func:`connect`."""
+
+CONNECT_TIMEOUT_S = 5
+"""How long :func:`connect` tries to reach ``--scheduler`` [s]."""
+
+_TASK_LOCK = threading.Lock()   # one shard at a time per process: Taichi is per process
+
+
+class ShardFailed(RunFailed):
+    """A shard could not be completed on the cluster; the run directory is resumable."""
+
+
+@contextlib.contextmanager
+def connect(workers: int | None = None, scheduler: str | None = None):
+    """A Dask ``Client``: a new ``LocalCluster`` of ``workers`` single-threaded worker
+    processes, or the running cluster at ``scheduler`` (``tcp://HOST:PORT``); closed
+    (and the local cluster shut down) on exit.
+
+    Raises
+    ------
+    UserInputError
+        ``workers`` < 1, both given, dask not installed, or no scheduler at ``scheduler``.
+    """
+    if workers is not None and scheduler is not None:
+        raise UserInputError("--workers", workers, "either --workers or --scheduler, not both")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise UserInputError("--workers", workers, "a number of worker processes >= 1")
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise UserInputError("--workers/--scheduler", workers or scheduler,
+                             "dask[distributed] installed (pip install 'fleetwear[dask]')") from None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            first = (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise UserInputError("--scheduler", scheduler, "the address of a running Dask scheduler, "
+                                 f"tcp://HOST:PORT (could not connect: {first})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def _shard_task(config, run_dir: str, spec, line_method: str, check_invariants: bool) -> dict:
+    """One shard on a worker (see the module docstring)."""
+    from .shards import run_shard
+    with _TASK_LOCK:
+        return run_shard(config, run_dir, spec, line_method=line_method,
+                         check_invariants=check_invariants)
+
+
+def run_shards(client, config, run_dir, layout, *, line_method: str, check_invariants: bool = False,
+               progress: bool = True) -> list[dict]:
+    """Run every shard of ``layout`` as a task on ``client``'s cluster; returns their result
+    dicts in shard order. Shards already complete return at once (``--resume``)."""
+    import sys
+
+    from distributed import KilledWorker, as_completed
+    from tqdm import tqdm
+    token = uuid.uuid4().hex[:8]
+    futures = [client.submit(_shard_task, config, str(run_dir), spec, line_method, check_invariants,
+                             key=f"fleetwear-shard-{spec.index:05d}-{token}", pure=False, retries=1)
+               for spec in layout]
+    index = {f.key: spec.index for f, spec in zip(futures, layout)}
+    results = {}
+    disable = not progress or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
+    with tqdm(total=len(futures), unit="shard", disable=disable, desc=f"{config.name}: shards") as bar:
+        try:
+            for fut in as_completed(futures):
+                k = index[fut.key]
+                try:
+                    results[k] = fut.result()
+                except KilledWorker as exc:
+                    raise ShardFailed(
+                        f"shard {k}: its worker died {ALLOWED_FAILURES + 1} times or more ({exc}); "
+                        f"the run in {run_dir} is resumable with --resume") from None
+                except Exception as exc:
+                    if isinstance(exc, UserInputError):
+                        raise
+                    raise ShardFailed(f"shard {k} failed on the cluster: {type(exc).__name__}: "
+                                      f"{str(exc).splitlines()[0] if str(exc) else ''}; the run in "
+                                      f"{run_dir} is resumable with --resume") from exc
+                bar.update(1)
+        finally:
+            for f in futures:
+                f.cancel()
+    return [results[spec.index] for spec in layout]

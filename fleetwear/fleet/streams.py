@@ -1,0 +1,73 @@
+"""Counter-based random numbers keyed on (seed, stream, wheel or trainset id, step, ...).
+
+Every random number of a fleet run is a pure function of its key, so a wheel's draws do not
+depend on which shard, worker or batch it is simulated in, nor on the order the wheels are
+visited (``docs/scale-out.md``). A key is a tuple of integers: the run's seed, a stream
+constant naming what is drawn (:data:`STREAMS`), then ids such as the wheel id, the step
+index and the index of the draw within the step (an order of the residual profile).
+
+The generator is the SplitMix64 finaliser (Steele, Lea & Flood 2014, "Fast splittable
+pseudorandom number generators", OOPSLA; the ``mix64`` of Java's ``SplittableRandom``)
+applied in a chain over the key words: ``h = mix(h + GOLDEN * (word + 1))``. It is fully
+vectorised in NumPy (about 20 integer operations per number), so keying every draw costs
+a few milliseconds per step for 10,000 wheels (``docs/scale-out.md`` has the timing).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_U53 = 2.0 ** -53
+
+STREAMS = {
+    "route": 1,            # per trainset: the random order of the route apportioning
+    "daily_km": 2,         # per trainset
+    "diameter": 3,         # per wheel: the initial diameter
+    "load": 4,             # per wheel
+    "damping": 5,          # per wheel
+    "speed_cruise": 6,     # per trainset and step: which cruise speed of the route
+    "speed_scatter": 7,    # per trainset and step: the normal scatter around it
+    "residual_rms": 8,     # per wheel and step: rms of the residual profile of a maintained wheel
+    "residual_phase": 9,   # per wheel, step and order: phase of the residual profile
+}
+"""Stream constants: the second word of every key (after the seed)."""
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def hash_words(*words) -> np.ndarray:
+    """64-bit hashes of keys given word by word (each an int or an integer array;
+    arrays broadcast). Returns a uint64 array of the broadcast shape (at least 1-d)."""
+    arrays = [np.atleast_1d(np.asarray(w)).astype(np.int64).astype(np.uint64) for w in words]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    h = np.zeros(shape, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for a in arrays:
+            h = _mix(h + _GOLDEN * (a + np.uint64(1)))
+    return h
+
+
+def uniforms(seed: int, stream: str, *ids) -> np.ndarray:
+    """Uniforms in the open interval (0, 1), one per broadcast element of ``ids``.
+
+    Parameters
+    ----------
+    seed : int
+        ``run.seed`` (>= 0).
+    stream : str
+        A key of :data:`STREAMS` (what is drawn).
+    *ids : int or integer array_like
+        The rest of the key, e.g. ``(wheel_id,)`` or ``(trainset, step)`` or
+        ``(wheel_id[:, None], step, order[None, :])``.
+
+    The 53 high bits of the hash give ``(k + 0.5) 2^-53``: never exactly 0 or 1, so an
+    inverse CDF of it is always finite.
+    """
+    h = hash_words(int(seed), STREAMS[stream], *ids)
+    return ((h >> np.uint64(11)).astype(np.float64) + 0.5) * _U53
