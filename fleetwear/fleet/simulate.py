@@ -4,12 +4,13 @@
 each of the ``run.n_steps`` mileage steps of ``run.step_km``:
 
 1. draws the trains' speeds (:func:`~fleetwear.fleet.sampling.draw_step_speeds`);
-2. runs **one** dynamics window for all wheels at once
+2. runs **one** dynamics window for all wheels of a shard at once
    (:func:`~fleetwear.analysis.polygon_growth.wear_window` on a
    :class:`~fleetwear.engine.taichi_engine.TaichiEngine`): a spin-up from steady sliding
-   + 1e-8 m (not counted), then the measured window of ``run.window_revolutions`` turns of
-   the slowest wheel from wheel angle θ = 0, so that a wheel's wear pattern depends on its
-   operating point and current profile only (``docs/wear.md``); with
+   + 1e-8 m (not counted), then the measured window of :func:`window_duration_s` (from the
+   config only: ``run.window_revolutions`` turns at the lowest rotation frequency the
+   config can produce) from wheel angle θ = 0, so that a wheel's wear pattern depends on
+   its operating point and current profile only (``docs/wear.md``), not on its shard; with
    ``physics.contact_feedback`` the current profile feeds back into the load through the
    preset's ``contact_stiffness_n_per_m``;
 3. removes the window's wear scaled to the step
@@ -53,16 +54,28 @@ wheels start round, as if just reprofiled (distance since reprofiling 0).
 A last step shorter than ``step_km`` (horizon not a multiple of the step) is scaled to its
 own length.
 
-Randomness: one ``numpy.random.Generator`` (:func:`~fleetwear.fleet.sampling.make_rng`),
-drawn in a fixed order: the fleet, then per step the speeds, then the residual roughness of
-that step's maintained wheels (their rms, then their phases, in wheel order). The engine is
-deterministic whatever the thread count, so a config and seed give identical tables.
+Randomness: every draw is keyed on (``run.seed``, what is drawn, wheel or trainset id,
+step, ...) (:mod:`fleetwear.fleet.streams`, :mod:`fleetwear.fleet.sampling`): the fleet
+per wheel and per trainset, the speeds per (trainset, step), the residual roughness of a
+maintained wheel per (wheel, step) and (wheel, step, order). There is no draw order, so the
+rows of a wheel do not depend on the shard, the worker or the other wheels. The engine is
+deterministic whatever the thread count, so a config and seed give identical tables
+however the run is split (``docs/scale-out.md``).
 
-Outputs (a run directory, see :mod:`fleetwear.report.rundir`): ``lifecycle.parquet`` (one
-row group per step), ``events.parquet``, ``profiles.parquet`` (the deviation of a fixed
-sample of wheels every step), ``summary.json`` and ``report.html``. They are written into a
-temporary directory beside ``out_dir`` and moved there at the end: a failed run leaves
-nothing behind.
+Non-finite wheels: a wheel whose diameter, profile or wear goes NaN or infinite is flagged
+(``status`` = ``nonfinite``) from that step on and frozen: a round wheel stands in for it
+in later windows, its measured columns are NaN, it gets no maintenance and its distance
+stops. The other wheels go on unchanged; the summary counts and leaves out such wheels.
+
+Outputs (a run directory, see :mod:`fleetwear.report.rundir`): ``lifecycle.parquet``,
+``events.parquet`` and ``profiles.parquet`` (the deviation of a fixed sample of wheels
+every step), each a partitioned dataset ``<table>.parquet/shard=K/part-S.parquet`` (one
+part per shard and interval of ``run.checkpoint_every`` steps, one row group per step;
+:mod:`fleetwear.fleet.shards`), ``summary.json``, ``report.html`` and ``run.json``. The
+directory is written in place and marked incomplete in ``run.json`` until the end; each
+shard commits a checkpoint after each part (:mod:`fleetwear.fleet.checkpoint`), so an
+interrupted run resumes (``--resume``) with exactly the rows of an uninterrupted one.
+Every file is written to a temporary name and renamed.
 """
 from __future__ import annotations
 

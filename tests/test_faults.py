@@ -1,0 +1,183 @@
+"""Faults (docs/reliability.md): a run killed with SIGKILL and resumed, a wheel gone NaN,
+bad files and bad options for run / report / compare, an incomplete run refused."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from fleet_cases import N_STEPS, N_WHEELS, SHARD_TOML, assert_same_rows, sorted_table
+
+from fleetwear.cli.main import main
+from fleetwear.fleet import parse_config
+from fleetwear.fleet import simulate as sim
+from fleetwear.io.parquet import dataset_files
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs")
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    d = tmp_path_factory.mktemp("faults")
+    (d / "shards.toml").write_text(SHARD_TOML, encoding="utf-8")
+    return d
+
+
+@pytest.fixture(scope="module")
+def reference(base):
+    """The uninterrupted run (with its report, for report/compare below)."""
+    out = base / "reference"
+    sim.run_fleet(parse_config(SHARD_TOML, name="shards"), out, progress=False)
+    return out
+
+
+def cli(argv, capsys):
+    """``fleetwear ARGV`` in this process: (exit code, stderr)."""
+    capsys.readouterr()
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+def one_line_error(rc, err, *needles):
+    assert rc == 2, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("fleetwear ")]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def run_cli(*args, timeout=300):
+    return subprocess.Popen([sys.executable, "-m", "fleetwear", "run", *map(str, args), "--no-progress"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "FLEETWEAR_THREADS": ""})
+
+
+def kill_after_first_checkpoint(proc, out, timeout_s=120.0):
+    """SIGKILL ``proc`` as soon as a checkpoint of ``out`` exists; True if it was still running."""
+    ck = out / "checkpoints"
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end and proc.poll() is None:
+        if ck.is_dir() and any(p.suffix == ".npz" for p in ck.iterdir()):
+            break
+        time.sleep(0.005)
+    running = proc.poll() is None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    return running
+
+
+def test_sigkill_then_resume_gives_the_rows_of_an_uninterrupted_run(base, reference, capsys):
+    out = base / "killed"
+    proc = run_cli(base / "shards.toml", "--out", out, "--shard-wheels", 8)
+    assert kill_after_first_checkpoint(proc, out), "the run finished before it could be killed"
+    info = json.loads((out / "run.json").read_text())
+    assert info["complete"] is False and not (out / "summary.json").exists()
+    # an interrupted run is refused by report and compare, and is not overwritten
+    one_line_error(*cli(["report", out], capsys), "incomplete", "--resume")
+    one_line_error(*cli(["compare", reference, out, "--out", base / "c.html"], capsys), "incomplete")
+    one_line_error(*cli(["run", base / "shards.toml", "--out", out], capsys), "--force")
+    # resuming with another config or shard size is refused
+    other = base / "other.toml"
+    other.write_text(SHARD_TOML.replace("seed = 11", "seed = 12"))
+    one_line_error(*cli(["run", other, "--out", out, "--resume"], capsys), "--resume", "same config")
+    one_line_error(*cli(["run", base / "shards.toml", "--out", out, "--resume", "--shard-wheels", 4],
+                        capsys), "--shard-wheels")
+    done = run_cli(base / "shards.toml", "--out", out, "--resume")
+    _, err = done.communicate(timeout=300)
+    assert done.returncode == 0, err.decode()
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+    assert_same_rows(reference, out)                 # no gap, no duplicate, the same values
+    assert sorted_table(out, "lifecycle").num_rows == N_WHEELS * N_STEPS
+    one_line_error(*cli(["run", base / "shards.toml", "--out", out, "--resume"], capsys), "complete")
+    assert cli(["report", out], capsys)[0] == 0
+
+
+def test_a_nonfinite_wheel_is_flagged_and_the_others_go_on(base, reference, monkeypatch):
+    def poison(step, wheel_id, profiles):
+        if step == 1:
+            profiles.deviation_m[wheel_id == 3, 7] = np.nan
+    monkeypatch.setattr(sim, "STEP_HOOK", poison)
+    out = base / "nan"
+    s = sim.run_fleet(parse_config(SHARD_TOML, name="shards"), out, progress=False, report=False)
+    assert s["nonfinite_wheels"] == 1 and s["wheels"] == N_WHEELS - 1
+    lc = sorted_table(out, "lifecycle").to_pandas()
+    w3 = lc[lc["wheel_id"] == 3]
+    assert w3["status"].astype(str).tolist() == ["ok", "nonfinite", "nonfinite", "nonfinite"]
+    assert w3["diameter_mm"].iloc[1:].isna().all() and not w3["self_excited"].iloc[1:].any()
+    assert (w3["distance_km"].iloc[1:] == w3["distance_km"].iloc[0]).all()      # frozen
+    others = [w for w in range(N_WHEELS) if w != 3]
+    assert (lc.loc[lc["wheel_id"] != 3, "status"].astype(str) == "ok").all()
+    assert_same_rows(reference, out, wheels=others)
+    ev = sorted_table(out, "events").to_pandas()
+    assert not ((ev["wheel_id"] == 3) & (ev["step"] >= 1)).any()
+
+
+@pytest.fixture
+def copy_of(reference, tmp_path):
+    def make(name):
+        d = tmp_path / name
+        shutil.copytree(reference, d)
+        return d
+    return make
+
+
+def test_bad_files_give_one_line_and_exit_2(copy_of, reference, tmp_path, capsys):
+    html = tmp_path / "cmp.html"
+    one_line_error(*cli(["report", tmp_path / "missing"], capsys), "missing", "run directory")
+    # a truncated part (the file cut in half)
+    cut = copy_of("cut")
+    part = dataset_files(cut / "lifecycle.parquet")[0]
+    data = part.read_bytes()
+    part.write_bytes(data[:len(data) // 2])
+    one_line_error(*cli(["report", cut], capsys), str(part), "truncated or corrupt")
+    one_line_error(*cli(["compare", reference, cut, "--out", html], capsys), str(part))
+    # a foreign Parquet file: valid, but without fleetwear metadata
+    foreign = copy_of("foreign")
+    part = dataset_files(foreign / "events.parquet")[0]
+    pq.write_table(pa.table({"x": [1, 2]}), part)
+    one_line_error(*cli(["report", foreign], capsys), str(part), "without fleetwear metadata")
+    # fleetwear metadata but not our columns
+    wrong = copy_of("wrong")
+    part = dataset_files(wrong / "lifecycle.parquet")[0]
+    meta = pq.read_metadata(part).metadata
+    pq.write_table(pa.table({"wheel_id": [1]}).replace_schema_metadata(meta), part)
+    one_line_error(*cli(["compare", reference, wrong, "--out", html], capsys), "without the columns")
+    # a dataset directory with no parts at all
+    empty = copy_of("empty")
+    shutil.rmtree(empty / "lifecycle.parquet")
+    (empty / "lifecycle.parquet").mkdir()
+    one_line_error(*cli(["report", empty], capsys), "shard=*/part-*.parquet")
+    assert not html.exists()
+
+
+def test_bad_run_options_write_nothing(base, tmp_path, capsys):
+    out = tmp_path / "x" / "run"
+    cfg = base / "shards.toml"
+    one_line_error(*cli(["run", cfg, "--out", out, "--workers", 0], capsys), "--workers")
+    one_line_error(*cli(["run", cfg, "--out", out, "--shard-wheels", 0], capsys), "--shard-wheels")
+    one_line_error(*cli(["run", cfg, "--out", out, "--resume"], capsys), "--resume")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SHARD_TOML.replace("checkpoint_every = 1", "checkpoint_every = 0"))
+    one_line_error(*cli(["run", bad, "--out", out], capsys), "run.checkpoint_every")
+    pytest.importorskip("distributed")
+    one_line_error(*cli(["run", cfg, "--out", out, "--scheduler", "tcp://127.0.0.1:9"], capsys),
+                   "--scheduler", "could not connect")
+    assert not (tmp_path / "x").exists()
+    # a run killed before its first checkpoint cannot be resumed, only restarted
+    early = tmp_path / "early"
+    early.mkdir()
+    from fleetwear.fleet import load_config
+    from fleetwear.fleet.checkpoint import config_fingerprint
+    (early / "run.json").write_text(json.dumps({
+        "complete": False, "config_fingerprint": config_fingerprint(load_config(cfg)),
+        "line_method": sim.DEFAULT_LINE_METHOD, "shard_wheels": N_WHEELS}))
+    one_line_error(*cli(["run", cfg, "--out", early, "--resume"], capsys), "first one", "--force")

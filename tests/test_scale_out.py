@@ -1,0 +1,91 @@
+"""Sharded and distributed fleet runs (docs/scale-out.md): the rows do not depend on the
+shard size or the number of Dask workers, and a run survives a lost worker."""
+import os
+
+import numpy as np
+import pytest
+from fleet_cases import N_STEPS, N_WHEELS, SHARD_TOML, assert_same_rows, sorted_table
+
+from fleetwear.fleet import parse_config
+from fleetwear.fleet import shards as sh
+from fleetwear.fleet import simulate as sim
+
+pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs", "ignore::DeprecationWarning")
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return parse_config(SHARD_TOML, name="shards")
+
+
+@pytest.fixture(scope="module")
+def reference(cfg, tmp_path_factory):
+    """One process, one shard: the run of today."""
+    out = tmp_path_factory.mktemp("scale") / "one"
+    s = sim.run_fleet(cfg, out, progress=False, report=False)
+    assert s["shards"] == 1 and s["shard_wheels"] == N_WHEELS
+    return out
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A LocalCluster of one worker process (scaled to two by the test that needs it)."""
+    pytest.importorskip("distributed")
+    from fleetwear.fleet.distributed import connect
+    with connect(workers=1) as c:
+        yield c
+
+
+def test_shard_layout():
+    layout = sh.shard_layout(16, 5)
+    assert [(s.index, s.first_wheel, s.n_wheels) for s in layout] == [(0, 0, 5), (1, 5, 5), (2, 10, 5),
+                                                                      (3, 15, 1)]
+    assert np.array_equal(np.concatenate([s.wheel_id for s in layout]), np.arange(16))
+
+
+def test_shard_sizes_give_identical_rows(cfg, reference, tmp_path):
+    for size in (5, 8):
+        out = tmp_path / f"s{size}"
+        s = sim.run_fleet(cfg.with_overrides(shard_wheels=size), out, progress=False, report=False)
+        assert s["shards"] == -(-N_WHEELS // size)
+        assert len(list((out / "lifecycle.parquet").iterdir())) == s["shards"]
+        # a part per shard and checkpoint interval (checkpoint_every = 1)
+        assert len(list((out / "lifecycle.parquet" / "shard=00000").iterdir())) == N_STEPS
+        assert_same_rows(reference, out)
+    assert sorted_table(reference, "lifecycle").num_rows == N_WHEELS * N_STEPS
+
+
+def test_one_and_two_workers_give_identical_rows(cfg, reference, client, tmp_path):
+    out1 = tmp_path / "w1"
+    s1 = sim.run_fleet(cfg.with_overrides(shard_wheels=5), out1, progress=False, report=False,
+                       client=client)
+    assert s1["shards"] == 4
+    assert_same_rows(reference, out1)
+    client.cluster.scale(2)
+    client.wait_for_workers(2, timeout=120)
+    out2 = tmp_path / "w2"
+    s2 = sim.run_fleet(cfg.with_overrides(shard_wheels=3), out2, progress=False, report=False,
+                       client=client)
+    assert s2["shards"] == 6
+    assert_same_rows(reference, out2)
+    # without --shard-wheels the fleet is spread over the workers: one shard each
+    assert sh.shard_size(cfg, client) == N_WHEELS // 2
+
+
+def test_lost_worker_retries_the_shard_from_its_checkpoint(cfg, reference, client, tmp_path):
+    client.cluster.scale(2)
+    client.wait_for_workers(2, timeout=120)
+    before = set(client.run(os.getpid).values())
+    # the worker that runs shard 1 SIGKILLs itself once that shard has committed step 1
+    # (exec of a string: a function of this module would not unpickle on the workers)
+    client.run(exec, f"import os; os.environ[{sh.KILL_ENV!r}] = '1:2'")
+    try:
+        out = tmp_path / "lost"
+        s = sim.run_fleet(cfg.with_overrides(shard_wheels=8), out, progress=False, report=False,
+                          client=client)
+    finally:
+        client.run(exec, f"import os; os.environ.pop({sh.KILL_ENV!r}, None)")
+    after = set(client.run(os.getpid).values())
+    assert before - after, "no worker process was lost"
+    assert s["shards"] == 2
+    assert_same_rows(reference, out)       # no row lost, none duplicated, the same values
