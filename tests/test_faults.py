@@ -181,3 +181,37 @@ def test_bad_run_options_write_nothing(base, tmp_path, capsys):
         "complete": False, "config_fingerprint": config_fingerprint(load_config(cfg)),
         "line_method": sim.DEFAULT_LINE_METHOD, "shard_wheels": N_WHEELS}))
     one_line_error(*cli(["run", cfg, "--out", early, "--resume"], capsys), "first one", "--force")
+
+
+@pytest.mark.slow
+def test_repeated_kill_resume_cycles(base, tmp_path):
+    """SIGKILL a 16-wheel, 24-step run at random instants, resume, repeat until it completes;
+    count the rows lost and duplicated against an uninterrupted run (docs/reliability.md)."""
+    toml = SHARD_TOML.replace("horizon_km = 40000.0", "horizon_km = 240000.0")
+    cfg_path = tmp_path / "long.toml"
+    cfg_path.write_text(toml)
+    ref = tmp_path / "ref"
+    sim.run_fleet(parse_config(toml, name="long"), ref, progress=False, report=False)
+    rng = np.random.default_rng(int(os.environ.get("FLEETWEAR_KILL_SEED", "0")))
+    out, kills, starts = tmp_path / "cycled", 0, 0
+    cycles = int(os.environ.get("FLEETWEAR_KILL_CYCLES", "10"))
+    while True:
+        resumable = (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir())
+        args = ["--resume"] if resumable else ["--force"]
+        proc = run_cli(cfg_path, "--out", out, "--shard-wheels", 5, *args)
+        starts += 1
+        if kills < cycles:
+            try:
+                proc.wait(timeout=float(rng.uniform(1.5, 5.0)))
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGKILL)
+                kills += 1
+        proc.wait(timeout=300)
+        if proc.returncode == 0:
+            break
+    keys = sorted_table(out, "lifecycle").select(["wheel_id", "step"]).to_pandas()
+    duplicated = int(keys.duplicated().sum())
+    lost = 24 * N_WHEELS - int((~keys.duplicated()).sum())
+    print(f"\nkill/resume: {kills} SIGKILLs over {starts} starts; rows lost {lost}, duplicated {duplicated}")
+    assert kills > 0 and lost == 0 and duplicated == 0
+    assert_same_rows(ref, out)

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from ..errors import UserInputError
@@ -81,17 +79,8 @@ def _run_dir(path, where: str) -> Path:
 def _atomic_replace(path: Path, write) -> None:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
     ``path`` (with the umask's permissions); on any error nothing is left behind."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from ..io.atomic import atomic_replace
+    atomic_replace(path, write)
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import UserInputError
+from ..io.atomic import atomic_write_bytes
 
 RUN_FILE = "run.json"
 """The run's metadata: ``complete`` (false until the summary and report are written),
@@ -43,25 +42,6 @@ the config fingerprint, the shard layout and the checkpoint interval."""
 CHECKPOINT_DIR = "checkpoints"
 RUN_FORMAT = 1
 _CHECKPOINT_FORMAT = 1
-
-
-def atomic_write_bytes(path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it onto
-    ``path`` (permissions from the umask): a reader sees the old file or the new one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def config_fingerprint(config) -> str:

@@ -82,7 +82,6 @@ from __future__ import annotations
 import os
 import shutil
 import sys
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -507,18 +506,13 @@ def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=Non
 
 def _write_report(run_dir: Path, field_file) -> None:
     """report.html, written to a temporary name and renamed."""
+    from ..io.atomic import atomic_replace
     from ..report.html import build_report
-    from .checkpoint import atomic_write_bytes
-    fd, tmp = tempfile.mkstemp(prefix=".report.html.", suffix=".tmp", dir=run_dir)
-    os.close(fd)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            build_report(run_dir, out_path=tmp, allow_incomplete=True,
-                         **({} if field_file is None else {"field_file": field_file}))
-        atomic_write_bytes(run_dir / "report.html", Path(tmp).read_bytes())
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    kw = {} if field_file is None else {"field_file": field_file}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        atomic_replace(run_dir / "report.html",
+                       lambda tmp: build_report(run_dir, out_path=tmp, allow_incomplete=True, **kw))
 
 
 def run_fleet(config: FleetConfig, out_dir, progress: bool = True, *, force: bool = False,

@@ -360,7 +360,7 @@ def _without_nonfinite(lifecycle_df, events_df):
 def write_summary(summary: dict, path) -> Path:
     """Write a summary as strict, indented JSON (NaN/inf become null), to a temporary name
     renamed onto ``path`` (a reader never sees half a file)."""
-    from .checkpoint import atomic_write_bytes
+    from ..io.atomic import atomic_write_bytes
     path = Path(path)
     text = json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
     atomic_write_bytes(path, text.encode("utf-8"))
