@@ -44,13 +44,14 @@ def phase_aligned_mean(sums, counts, revolutions, steps, plain, workers: int = 1
     """
     plain = np.asarray(plain, dtype=float)
     revolutions = np.asarray(revolutions, dtype=float)
-    # work on (slot, K, wheel) views: the engines' buffers keep the wheels innermost
-    sums_t, counts_t = np.moveaxis(sums, 0, -1), np.moveaxis(counts, 0, -1)
     out = np.empty_like(plain)
 
     def chunk(lo):
         sl = slice(lo, lo + CHUNK_WHEELS)
-        out[sl] = _aligned_chunk(plain[sl].T, sums_t[..., sl], counts_t[..., sl], revolutions[sl], steps).T
+        # contiguous (wheel, slot, K) copies: every wheel then meets the same SIMD code paths,
+        # so that its result does not depend on the other wheels of the batch (shards)
+        out[sl] = _aligned_chunk(plain[sl], np.ascontiguousarray(sums[sl], dtype=float),
+                                 np.ascontiguousarray(counts[sl], dtype=float), revolutions[sl], steps)
 
     starts = range(0, plain.shape[0], CHUNK_WHEELS)
     if workers > 1 and len(starts) > 1:
@@ -64,30 +65,34 @@ def phase_aligned_mean(sums, counts, revolutions, steps, plain, workers: int = 1
 
 
 def _aligned_chunk(plain, sums, counts, revolutions, steps):
-    """:func:`phase_aligned_mean` of (K, n) ``plain`` and (S + 1, K, n) slots → (K, n)."""
-    n_slots = sums.shape[0] - 1                        # the last slot holds the later revolutions
-    kb = sums.shape[1]
-    weight = revolutions * kb / steps                  # Ω dt K / 2π per wheel
+    """:func:`phase_aligned_mean` of (n, K) ``plain`` and (n, S + 1, K) slots → (n, K)."""
+    n, n_slots, kb = sums.shape[0], sums.shape[1] - 1, sums.shape[2]   # the last slot: later revolutions
+    n_orders = kb // 2 + 1
+    width = -(-n_orders // 8) * 8                      # rows a multiple of the SIMD width: no tails
+    weight = (revolutions * kb / steps)[:, None]       # Ω dt K / 2π per wheel
     spectra, complete = [], []
-    for k in range(n_slots):                           # slot by slot: (K, wheels) temporaries only
-        cnt = counts[k]
-        ok = np.all(cnt > 0, axis=0) & (k + 1 <= revolutions * (1 + 1e-12))
-        mean = np.divide(sums[k], cnt * weight, out=np.zeros(cnt.shape), where=cnt > 0)
-        spec = np.fft.rfft(mean, axis=0)
-        spectra.append(spec if ok.all() else spec * ok)
+    for k in range(n_slots):
+        cnt = counts[:, k]
+        ok = np.all(cnt > 0, axis=1) & (k + 1 <= revolutions * (1 + 1e-12))
+        mean = np.divide(sums[:, k], cnt * weight, out=np.zeros((n, kb)), where=cnt > 0)
+        spec = np.zeros((n, width), dtype=complex)
+        spec[:, :n_orders] = np.fft.rfft(mean, axis=-1)
+        spectra.append(spec if ok.all() else spec * ok[:, None])
         complete.append(ok)
-    rho = np.zeros(spectra[0].shape, dtype=complex)    # Σ_k c^(k+1) conj(c^(k)): phase advance per revolution
+    rho = np.zeros((n, width), dtype=complex)         # Σ_k c^(k+1) conj(c^(k)): phase advance per revolution
     for k in range(n_slots - 1):
-        pair = complete[k] & complete[k + 1]
+        pair = (complete[k] & complete[k + 1])[:, None]
         rho += spectra[k + 1] * np.conj(spectra[k]) if pair.all() else spectra[k + 1] * np.conj(spectra[k]) * pair
     mag = np.abs(rho)
-    back = np.divide(np.conj(rho), mag, out=np.ones(rho.shape, dtype=complex), where=mag > 0)  # e^(−iφ)
+    back = np.divide(np.conj(rho), mag, out=np.ones((n, width), dtype=complex), where=mag > 0)  # e^(−iφ)
     aligned = spectra[0].copy()
     turn = back.copy()
     for k in range(1, n_slots):
         aligned += spectra[k] * turn
         turn *= back
     m = np.sum(complete, axis=0)
-    aligned /= np.maximum(m, 1)
-    aligned[0] = kb * np.nanmean(plain, axis=0)        # order 0: the mean of the whole window
-    return np.where(m >= 2, np.fft.irfft(aligned, n=kb, axis=0), plain)
+    aligned /= np.maximum(m, 1)[:, None]
+    # order 0: the mean of the whole window (summed by the FFT: a row reduction's order, and so its
+    # last bit, would depend on the number of rows)
+    aligned[:, 0] = np.fft.rfft(np.nan_to_num(plain), axis=-1)[:, 0]
+    return np.where((m >= 2)[:, None], np.fft.irfft(aligned[:, :n_orders], n=kb, axis=-1), plain)
