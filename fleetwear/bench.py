@@ -79,7 +79,7 @@ def _rounded(x, digits=4):
 def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRESET, dt_s=DEFAULT_DT_S,
                   repeats=5, numpy_repeats=5, radau_wheels=2, radau_duration_s=0.01,
                   accuracy_speeds_kmh=ACCURACY_SPEEDS_KMH, accuracy_duration_s=0.06, threads=None,
-                  lanes=16, interleave=4, log=None, wear_window_s=WEAR_WINDOW_S) -> dict:
+                  lanes=16, interleave=4, log=None, wear_window_s=WEAR_WINDOW_S, wear_slots=None) -> dict:
     """Time the Taichi, NumPy and SciPy-Radau engines; returns the dict that :func:`main` prints.
 
     Parameters
@@ -157,7 +157,8 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
 
     ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
     # wear accumulation: a fleet-like window with and without the creep force binned by wheel angle
-    from .analysis.polygon_growth import MAX_ALIGNED_REVOLUTIONS as slots
+    from .analysis.polygon_growth import MAX_ALIGNED_REVOLUTIONS
+    slots = MAX_ALIGNED_REVOLUTIONS if wear_slots is None else int(wear_slots)
     batch, state = _fleet(p, ref_n)
     tengine.run(batch, state, 10 * dt_s, angle_bins=WEAR_BINS, revolution_slots=slots)
     wear_s = float(wear_window_s)
@@ -208,10 +209,12 @@ def main(argv=None, quick=False, stdout=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per engine and size (best counts)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     ap.add_argument("--quick", action="store_true", help="small sizes and windows (a smoke test)")
+    ap.add_argument("--wear-slots", type=int, default=None,
+                    help="revolution slots of the wear section (default: the wear model's, 2; 0: none)")
     args = ap.parse_args([] if argv is None and quick else argv)
     log = None if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     kwargs = dict(sizes=tuple(args.sizes), duration_s=args.window, repeats=args.repeats,
-                  numpy_repeats=args.repeats)
+                  numpy_repeats=args.repeats, wear_slots=args.wear_slots)
     if quick or args.quick:
         kwargs.update(QUICK)
     # Taichi prints banners on stdout: keep stdout for the one JSON object
