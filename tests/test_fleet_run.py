@@ -361,8 +361,8 @@ def test_contact_feedback_run(tmp_path):
 
 
 def test_spectral_line_matches_the_refined_fit(calibrated):
-    # the fleet's cheap line estimate (padded FFT of Fτ at 6.25 kHz) against the damped-sine
-    # fit on the 12.5 kHz history of the same wheels (docs/performance.md: within 0.01 Hz)
+    # the fleet's cheap line estimate (padded FFT of Fτ at 5 kHz) against the damped-sine
+    # fit on the 20 kHz history of the same wheels (docs/performance.md: within 0.01 Hz)
     from fleetwear.analysis.polygon_growth import WheelProfiles, wear_window
     from fleetwear.engine.batch import WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine

@@ -16,6 +16,23 @@ from __future__ import annotations
 import numpy as np
 
 
+def fast_fft_length(n: int) -> int:
+    """The smallest 5-smooth number (2^a 3^b 5^c) >= ``n``: pocketfft is several times slower
+    on lengths with a large prime factor (8600 = 2^3 5^2 43 took 4x as long as 8640)."""
+    best = 1 << max(0, int(n - 1).bit_length())
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def spectral_peak_frequency(signal, sample_rate_hz, min_frequency_hz=1.0, max_frequency_hz=None,
                             pad_factor=4):
     """Frequency [Hz] of the largest spectral peak of each row of ``signal`` (..., n).
@@ -25,7 +42,8 @@ def spectral_peak_frequency(signal, sample_rate_hz, min_frequency_hz=1.0, max_fr
     signal : array_like (..., n)  samples, uniformly spaced
     sample_rate_hz : float  [Hz]
     min_frequency_hz, max_frequency_hz : float  search band [Hz] (max: Nyquist)
-    pad_factor : int  zero padding of the FFT (finer grid for the interpolation)
+    pad_factor : int  zero padding of the FFT (finer grid for the interpolation), rounded up to
+        a fast FFT length (:func:`fast_fft_length`)
     """
     y = np.asarray(signal, dtype=float)
     n = y.shape[-1]
@@ -33,7 +51,7 @@ def spectral_peak_frequency(signal, sample_rate_hz, min_frequency_hz=1.0, max_fr
         raise ValueError("spectral_peak_frequency: need at least 8 samples")
     fs = float(sample_rate_hz)
     y = y - y.mean(axis=-1, keepdims=True)
-    nfft = int(pad_factor) * n
+    nfft = fast_fft_length(int(pad_factor) * n)
     spec = np.abs(np.fft.rfft(y * np.hanning(n), n=nfft, axis=-1))
     freqs = np.fft.rfftfreq(nfft, d=1.0 / fs)
     fmax = 0.5 * fs if max_frequency_hz is None else float(max_frequency_hz)

@@ -121,9 +121,9 @@ are dataset directories, see :mod:`fleetwear.io.parquet`)."""
 _EVENT_NONE, _EVENT_REPROFILE, _EVENT_REPLACE = 0, 1, 2   # codes into io.parquet.EVENT_VALUES
 _REASON_INTERVAL, _REASON_THRESHOLD, _REASON_SCRAP = 0, 1, 2  # codes into REASON_VALUES
 
-#: force history sampling of the fleet windows, in steps (dt 1.25e-5 s → 6.25 kHz, ten
-#: samples per period of the ~580 Hz line; half the memory and FFT work of every 4 steps)
-LINE_RECORD_EVERY = 8
+#: force history sampling of the fleet windows, in steps (dt 1.25e-5 s → 5 kHz, 8.6 samples per
+#: period of the ~580 Hz line, Nyquist 2.5 kHz; a quarter of the memory and FFT work of every 4 steps)
+LINE_RECORD_EVERY = 16
 
 LINE_CHUNK_WHEELS = 256
 """Wheels analysed at a time by :func:`creep_force_line_hz` (bounds its memory)."""
