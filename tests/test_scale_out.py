@@ -89,3 +89,19 @@ def test_lost_worker_retries_the_shard_from_its_checkpoint(cfg, reference, clien
     assert before - after, "no worker process was lost"
     assert s["shards"] == 2
     assert_same_rows(reference, out)       # no row lost, none duplicated, the same values
+
+
+def test_json_stdout_stays_one_object_with_workers(tmp_path):
+    # local workers share the CLI's stdout: their Taichi banners must not land in the JSON
+    import json
+    import subprocess
+    import sys
+    pytest.importorskip("distributed")
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(SHARD_TOML)
+    out = subprocess.run([sys.executable, "-m", "fleetwear", "run", str(cfg_file), "--out", str(tmp_path / "run"),
+                          "--workers", "1", "--wheels", "4", "--horizon-km", "10000", "--no-progress", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout)
+    assert summary["wheels"] == 4 and summary["steps"] == 1

@@ -83,8 +83,12 @@ def connect(workers: int | None = None, scheduler: str | None = None):
 
 def _shard_task(config, run_dir: str, spec, line_method: str, check_invariants: bool) -> dict:
     """One shard on a worker (see the module docstring)."""
+    import sys
+
     from .shards import run_shard
-    with _TASK_LOCK:
+    # a local worker shares the client's stdout, where `--json` prints its one object: Taichi's
+    # banners (printed when it is imported and initialised here) go to stderr instead
+    with _TASK_LOCK, contextlib.redirect_stdout(sys.stderr):
         return run_shard(config, run_dir, spec, line_method=line_method,
                          check_invariants=check_invariants)
 
