@@ -161,7 +161,7 @@ class GrowthHistory:
 
 
 #: revolutions binned apart for the phase-aligned wear, by default: each costs 4 kB of bins per
-#: wheel, kernel time and an FFT; 2, 4 and 8 give the same dominant amplitudes within 0.5 %
+#: wheel, kernel time and an FFT; 2, 4 and 8 give the same dominant amplitudes within 0.9 %
 #: (docs/wear.md), and 2 keeps the binning within the 25 % of the dynamics (docs/performance.md)
 MAX_ALIGNED_REVOLUTIONS = 2
 SPINUP_S = 0.2  # from steady sliding + 0.1 µm to the limit cycle (~0.24 µm; growth 10-300 1/s) [s]
