@@ -88,6 +88,8 @@ def test_lost_worker_retries_the_shard_from_its_checkpoint(cfg, reference, clien
     after = set(client.run(os.getpid).values())
     assert before - after, "no worker process was lost"
     assert s["shards"] == 2
+    # shard 1 was retried from its checkpoint (next step 2), not from the start
+    assert s["shard_steps_run"] == [N_STEPS, N_STEPS - 2]
     assert_same_rows(reference, out)       # no row lost, none duplicated, the same values
 
 

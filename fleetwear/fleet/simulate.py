@@ -458,7 +458,8 @@ def simulate_into(config: FleetConfig, run_dir, progress: bool = True,
     continuing from its checkpoint when ``run_dir`` has one (``--resume``). With a Dask
     ``client`` the shards run as tasks on its workers
     (:func:`fleetwear.fleet.distributed.run_shards`), else one after the other here.
-    Returns ``{"threads", "steps", "profile_wheels", "shards", "shard_wheels"}``.
+    Returns ``{"threads", "steps", "profile_wheels", "shards", "shard_wheels", "shard_steps_run"}``
+    (the last: the steps each shard ran in this process or task, fewer after a resume or a retry).
     """
     from . import shards as sh
     if line_method not in LINE_METHODS:
@@ -478,7 +479,8 @@ def simulate_into(config: FleetConfig, run_dir, progress: bool = True,
         bar.close()
     return {"threads": max(r["threads"] for r in results), "steps": config.run.n_steps,
             "profile_wheels": int(sum(r["profile_wheels"] for r in results)),
-            "shards": len(layout), "shard_wheels": layout[0].n_wheels}
+            "shards": len(layout), "shard_wheels": layout[0].n_wheels,
+            "shard_steps_run": [int(r["steps_run"]) for r in results]}
 
 
 def _progress(config, progress: bool, total: int):
@@ -596,7 +598,8 @@ def run_fleet(config: FleetConfig, out_dir, progress: bool = True, *, force: boo
         summary = summarise_run(config, out, wall_time_s=time.perf_counter() - t0,
                                 field_file=field_file)
         summary.update(threads=sim_info["threads"], steps=sim_info["steps"], line_method=line_method,
-                       shards=sim_info["shards"], shard_wheels=sim_info["shard_wheels"])
+                       shards=sim_info["shards"], shard_wheels=sim_info["shard_wheels"],
+                       shard_steps_run=sim_info["shard_steps_run"])
         write_summary(summary, out / "summary.json")
         if report:
             _write_report(out, field_file)
