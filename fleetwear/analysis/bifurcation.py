@@ -12,9 +12,9 @@ import numpy as np
 
 from ..engine.batch import EngineState, WheelBatch
 from ..physics import stability
+from ..physics.stability import UNITS  # re-exported: fleetwear.analysis.bifurcation.UNITS
 from ..physics.wheel import KMH
 
-UNITS = {"beta": ("β", 1.0), "load": ("kN", 1e3), "damping": ("ξ", 1.0)}
 #: amplitude below which a point counts as at rest [m]
 REST_AMPLITUDE_M = 1e-9
 
@@ -54,8 +54,8 @@ def sweep(params, vary, values, beta=1.6, load_n=None, damping_ratio=None, windo
     new equilibrium. A state at rest gets a ``perturbation_m`` [m] kick so that an unstable
     equilibrium shows.
     """
-    from ..engine.taichi_engine import TaichiEngine
-    engine = engine or TaichiEngine(params)
+    from ..engine.taichi_engine import default_engine
+    engine = engine or default_engine(params)
     load_n = params.wheel_load_n_default if load_n is None else load_n
     xi = params.damping_ratio_default if damping_ratio is None else damping_ratio
     unit, scale = UNITS[vary]

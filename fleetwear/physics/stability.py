@@ -155,6 +155,8 @@ def analyse(params, speed_m_s, load_n=None, damping_ratio=None) -> StabilityResu
 
 
 VARIABLES = ("beta", "load", "damping")
+#: display unit of each variable and its SI scale (value in SI = value in the unit × scale)
+UNITS = {"beta": ("β", 1.0), "load": ("kN", 1e3), "damping": ("ξ", 1.0)}
 _DEFAULT_RANGES = {"beta": (0.02, 3.0), "load": (1e3, 300e3), "damping": (0.0, 0.5)}
 
 

@@ -1,11 +1,15 @@
 """Figures of the simulated dynamics: time histories, phase portraits, spectra, bifurcations."""
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ..physics.stability import UNITS
 
-from ..analysis.bifurcation import UNITS  # noqa: E402
+
+def _figure(figsize):
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def plot_time_and_phase(run, i=0, path=None, title=None):
@@ -15,7 +19,8 @@ def plot_time_and_phase(run, i=0, path=None, title=None):
     x = r.x_m[i] * 1e6
     v = r.v_m_s[i] * 1e3
     x0 = x[-len(x) // 4:].mean()
-    fig, (a, z, b) = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [1.5, 1, 1]})
+    fig = _figure((15, 4.2))
+    a, z, b = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1.5, 1, 1]})
     a.plot(t, x - x0, lw=0.4, color="C0")
     a.set(xlabel="time t [s]", ylabel="lateral displacement x − x₀ [µm]", title="whole window")
     last = t >= t[-1] - 0.01
@@ -31,14 +36,14 @@ def plot_time_and_phase(run, i=0, path=None, title=None):
     fig.tight_layout()
     if path:
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     return fig
 
 
 def plot_force_spectrum(freq_hz, amplitude_n, labels, path=None, title=None, fmax_hz=800.0,
                         marks=()):
     """Fig. 10a / 8a,b: creep-force amplitude spectra of several runs, on a log scale."""
-    fig, ax = plt.subplots(figsize=(10, 4.5))
+    fig = _figure((10, 4.5))
+    ax = fig.subplots()
     sel = freq_hz <= fmax_hz
     floor = 1e-7 * max(float(np.max(amplitude_n[:, sel])), 1e-30)
     for amp, lab in zip(amplitude_n, labels):
@@ -53,14 +58,14 @@ def plot_force_spectrum(freq_hz, amplitude_n, labels, path=None, title=None, fma
     fig.tight_layout()
     if path:
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     return fig
 
 
 def plot_bifurcation(res, path=None, title=None):
     """Figs. 5, 7, 9: limit-cycle amplitude along the parameter, up and down sweeps."""
     unit, _ = UNITS[res.vary]
-    fig, ax = plt.subplots(figsize=(8.5, 4.6))
+    fig = _figure((8.5, 4.6))
+    ax = fig.subplots()
     ax.plot(res.values, res.amplitude_m["up"] * 1e6, "o-", ms=4, color="C0", label="sweep up")
     ax.plot(res.values, res.amplitude_m["down"] * 1e6, "s--", ms=5, mfc="none", color="C3",
             label="sweep down")
@@ -80,5 +85,4 @@ def plot_bifurcation(res, path=None, title=None):
     fig.tight_layout()
     if path:
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     return fig

@@ -12,17 +12,15 @@ frequency f1 excites ``N = f1 π D / V``. Levels are in dB re 1 µm (EN 15610 / 
 from __future__ import annotations
 
 import matplotlib
+import matplotlib.colors
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.colors  # noqa: E402
-import matplotlib.ticker  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from ..physics import polygon  # noqa: E402
-from .polar import plot_order_spectrum, plot_polar_profile  # noqa: E402
+from ..physics import polygon
+from .polar import plot_order_spectrum, plot_polar_profile
 
 KMH = 1.0 / 3.6
 """m/s per km/h."""

@@ -6,15 +6,13 @@ Levels are in dB re 1 µm, ``L = 10 lg(A² / 2)`` with A in µm (EN 15610 / ISO 
 orders and wavelengths ``π D / N`` follow Dong & Cao (2022), eqs. 4-5.
 """
 import matplotlib
+import matplotlib.ticker
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.ticker  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from ..errors import UserInputError  # noqa: E402
-from ..physics import polygon  # noqa: E402
+from ..errors import UserInputError
+from ..physics import polygon
 
 _UM = 1e6  # [µm per m]
 

@@ -1,19 +1,19 @@
 """Figures of the linear stability analysis (Fig. 4 of Dong & Cao 2022)."""
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..physics import stability  # noqa: E402
-from ..physics.wheel import KMH  # noqa: E402
+from ..physics import stability
+from ..physics.wheel import KMH
 
 
 def plot_critical_curves(params, path, betas=None, load_range_n=(20e3, 200e3),
                          damping_range=(0.0, 0.3)):
     """Fig. 4: P0-β and ξ-β critical curves, with the stable and unstable sides shaded."""
     betas = np.linspace(0.05, 2.4, 80) if betas is None else betas
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    fig = Figure(figsize=(15, 4.4))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3)
     # (a) P0-β: sign of the growth rate on a grid, and the Hopf curve.
     loads = np.linspace(*load_range_n, 120)
     B, P = np.meshgrid(betas, loads)
@@ -51,5 +51,4 @@ def plot_critical_curves(params, path, betas=None, load_range_n=(20e3, 200e3),
     fig.suptitle(f"Linear stability of steady sliding — preset {params.name}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
