@@ -208,10 +208,10 @@ def limit_cycle_frequency(params, speeds_kmh, target: LimitCycleBandTarget | Non
     frequency of Fτ over the next ``measure_s`` (sub-Hz: FFT peak refined by a sine fit).
     """
     from .engine.batch import EngineState, WheelBatch
-    from .engine.taichi_engine import TaichiEngine
+    from .engine.taichi_engine import default_engine
     t = target or LimitCycleBandTarget((0.0, 0.0), (0.0, 0.0))
     batch = WheelBatch.from_values(params, speed_kmh=np.asarray(speeds_kmh, dtype=float))
-    engine = TaichiEngine(params)
+    engine = default_engine(params)
     res = engine.run(batch, EngineState.steady_sliding(params, batch, perturbation_m=1e-7), t.settle_s)
     res = engine.run(batch, res.state, t.measure_s, record_every=2, record=("force",))
     return res.frequency_hz(signal="force", last_fraction=1.0)

@@ -287,6 +287,7 @@ from fleetwear.presets import load_preset
 from fleetwear.engine.batch import WheelBatch, EngineState
 from fleetwear.engine.taichi_engine import TaichiEngine
 from fleetwear import _taichi
+_taichi.init()  # threads: $FLEETWEAR_THREADS
 p = load_preset("dong-cao-2022-calibrated")
 n = 300
 b = WheelBatch.from_values(p, speed_kmh=np.linspace(30, 340, n))
@@ -312,6 +313,37 @@ def test_bitwise_identical_for_one_and_two_threads():
         assert nthreads == threads
         out[threads] = digest
     assert out["1"] == out["2"]
+
+
+_UNINITIALISED_SCRIPT = """
+import numpy as np
+from fleetwear import _taichi
+from fleetwear.presets import load_preset
+from fleetwear.engine.taichi_engine import TaichiEngine, default_engine, math_check
+p = load_preset("dong-cao-2022-calibrated")
+for make in (lambda: TaichiEngine(p), lambda: math_check(np.zeros(1))):
+    try:
+        make()
+    except RuntimeError as e:
+        assert "not initialised" in str(e) and "fleetwear.init(threads=" in str(e), e
+    else:
+        raise AssertionError("no RuntimeError before init")
+assert not _taichi.is_initialised()   # nothing initialised Taichi behind the caller's back
+_taichi.init(threads=1)
+eng = TaichiEngine(p)
+assert eng.postprocess_threads == 1
+assert default_engine(p).postprocess_threads == 1   # the caller's earlier init wins
+print(_taichi.active_threads(), float(math_check(np.zeros(1))[0][0]))
+"""
+
+
+def test_engine_needs_explicit_taichi_init():
+    """In a fresh process, the engine raises until Taichi is initialised, then works."""
+    env = dict(os.environ, FLEETWEAR_THREADS="2")
+    proc = subprocess.run([sys.executable, "-c", _UNINITIALISED_SCRIPT], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1].split() == ["1", "1.0"]
 
 
 # -- signal analysis ---------------------------------------------------------------------------

@@ -54,9 +54,9 @@ def growth_map(params, speeds_kmh, diameters_mm, n_orders: int = MAP_ORDERS, pro
                groups: int = 10, load_n=None, damping_ratio=None, numerics: GrowthNumerics | None = None,
                engine=None) -> GrowthMap:
     """Linear growth rate of orders 1..``n_orders`` on a round wheel at every speed × diameter."""
-    from ..engine.taichi_engine import TaichiEngine
+    from ..engine.taichi_engine import default_engine
     numerics = numerics or GrowthNumerics()
-    engine = engine or TaichiEngine(params)
+    engine = engine or default_engine(params)
     v = np.asarray(speeds_kmh, dtype=float)
     d = np.asarray(diameters_mm, dtype=float)
     vv, dd = (a.ravel() for a in np.meshgrid(v, d, indexing="ij"))
@@ -127,9 +127,9 @@ def lock_threshold_um(params, order: int, detuning_hz, amplitudes_um, diameter_m
     Adler's estimate of it (:func:`adler_lock_hz`). Returns ``(measured, adler, detuning)``:
     the thresholds (NaN: no lock up to the largest amplitude), Adler's, and the detuning of
     the speeds simulated [Hz] (within a fraction of a hertz of the one asked for)."""
-    from ..engine.taichi_engine import TaichiEngine
+    from ..engine.taichi_engine import default_engine
     numerics = numerics or GrowthNumerics()
-    engine = engine or TaichiEngine(params)
+    engine = engine or default_engine(params)
     det = np.atleast_1d(np.asarray(detuning_hz, dtype=float))
     amps = np.sort(np.asarray(amplitudes_um, dtype=float))
     d = diameter_mm / 1e3
@@ -158,3 +158,16 @@ def lock_threshold_um(params, order: int, detuning_hz, amplitudes_um, diameter_m
     measured = np.where(on.any(axis=1), amps[np.argmax(on, axis=1)], np.nan)
     per_um = adler_lock_hz(params, speeds_m_s * 3.6, diameter_mm, order, 1e-6, scout.amplitude_m)
     return measured, np.abs(measured_det) / per_um, measured_det
+
+
+def fastest_orders(gm) -> list[dict]:
+    """The order that grows fastest in each (speed, diameter) cell of a growth map:
+    ``speed_kmh``, ``diameter_mm``, ``fastest_order``, ``growth_per_10000km``, ``line_hz``."""
+    best = []
+    for i, v in enumerate(gm.speed_kmh):
+        for j, d in enumerate(gm.diameter_mm):
+            m = int(np.argmax(gm.growth_per_10000km[i, j]))
+            best.append({"speed_kmh": float(v), "diameter_mm": float(d), "fastest_order": m + 1,
+                         "growth_per_10000km": float(gm.growth_per_10000km[i, j, m]),
+                         "line_hz": float(gm.line_hz[i, j])})
+    return best

@@ -157,10 +157,10 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
         come out turned by exactly it (``tests/test_growth.py``)
     feedback : the profile acts on the contact load (closed loop; False: no profile feedback)
     """
-    from ..engine.taichi_engine import TaichiEngine
+    from ..engine.taichi_engine import default_engine
     check_growth_model(growth_model)
     numerics = numerics or GrowthNumerics()
-    engine = engine or TaichiEngine(params)
+    engine = engine or default_engine(params)
     batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=load_n, damping_ratio=damping_ratio,
                                    dynamic_load_coefficient=kd, dynamic_load_ratio=nd, diameter_m=diameter_m)
     n = batch.n_wheels

@@ -41,8 +41,8 @@ def simulate(params, speed_kmh, load_n=None, damping_ratio=None, kd=None, nd=Non
     recorded every ``RECORD_EVERY`` steps; with ``angle_bins`` the creep force is also binned by
     wheel angle (the input of the wear model).
     """
-    from ..engine.taichi_engine import TaichiEngine
-    engine = engine or TaichiEngine(params)
+    from ..engine.taichi_engine import default_engine
+    engine = engine or default_engine(params)
     batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=load_n,
                                    damping_ratio=damping_ratio, dynamic_load_coefficient=kd,
                                    dynamic_load_ratio=nd, diameter_m=diameter_m)
@@ -87,6 +87,13 @@ LINE_METHODS = ("refined", "spectral")
 DEFAULT_LINE_METHOD = "spectral"  # FFT peak, interpolated (sub-Hz); 40x faster than the fit, same line to 0.07 Hz
 """``line_method`` of :func:`run_fleet` and :func:`simulate_into` when not given."""
 
+def check_line_method(method: str) -> str:
+    """``method`` if it is one of :data:`LINE_METHODS`, else a one-line :class:`UserInputError`."""
+    if method not in LINE_METHODS:
+        raise UserInputError("line_method", method, f"one of {', '.join(LINE_METHODS)}")
+    return method
+
+
 LINE_CHUNK_WHEELS = 256
 """Wheels analysed at a time by :func:`creep_force_line_hz` (bounds its memory)."""
 
@@ -99,8 +106,7 @@ def creep_force_line_hz(params, result, self_excited, method: str = "refined",
     force history, and every wheel is analysed on its own, so the chunking changes nothing
     in the result)."""
     from dataclasses import replace
-    if method not in LINE_METHODS:
-        raise UserInputError("line_method", method, f"one of {', '.join(LINE_METHODS)}")
+    check_line_method(method)
     se = np.flatnonzero(np.asarray(self_excited, dtype=bool))
     out = np.full(np.size(self_excited), np.nan)
     f_min = 0.5 * params.natural_frequency_hz     # the line is searched in 0.5-1.5 f_n: above it

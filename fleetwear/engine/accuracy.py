@@ -25,8 +25,8 @@ def _engine(params, dt_s, backend):
     if backend == "numpy":
         from .numpy_reference import NumpyEngine
         return NumpyEngine(params, dt_s=dt_s)
-    from .taichi_engine import TaichiEngine
-    return TaichiEngine(params, dt_s=dt_s)
+    from .taichi_engine import default_engine
+    return default_engine(params, dt_s=dt_s)
 
 
 def convergence_study(params, speeds_kmh, duration_s=0.02, dts=(8e-5, 4e-5, 2e-5, 1e-5, 5e-6),
