@@ -1,4 +1,5 @@
 """Fleet config: the shipped files load, and every bad input names its key path."""
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -6,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from fleetwear.errors import UserInputError
-from fleetwear.fleet import (ASSUMED_DEFAULTS, MAX_ORDER, Distribution, FleetConfig, load_config,
-                             parse_config, parse_distribution)
-from fleetwear.presets import load_preset
+from fleetwear.fleet import (ASSUMED_DEFAULTS, MAX_ORDER, Distribution, FleetConfig, config_from_dict,
+                             load_config, parse_config, parse_distribution)
+from fleetwear.presets import dump_toml, load_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "configs").glob("crh3-*.toml"))
@@ -346,7 +347,100 @@ def test_assumed_defaults_documented():
         assert a.why
         assert f"`{a.key}`" in doc, a.key
     # every key the loader accepts appears in the docs
-    src = (ROOT / "fleetwear" / "fleet" / "config.py").read_text()
+    src = (ROOT / "fleetwear" / "fleet" / "loader.py").read_text()
     for block in re.findall(r"_check_keys\(\"[a-z]+\", t, \(([^)]*)\)", src):
         for key in re.findall(r'"([a-z_]+)"', block):
             assert f"`{key}`" in doc, key
+
+
+def test_defaults_come_from_one_table():
+    from fleetwear.fleet.defaults import DEFAULTS
+    assert [a.key for a in ASSUMED_DEFAULTS] == [d.key for d in DEFAULTS.values() if d.assumed]
+    src = (ROOT / "fleetwear" / "fleet" / "loader.py").read_text()
+    assert "used.append(\"" not in src
+
+
+# -- a resolved config written back and read again ---------------------------------------
+
+FLEET_FILES = sorted(p for p in (ROOT / "configs").glob("*.toml") if p.name != "calibration-targets.toml")
+CLI = {"wheels": 130, "horizon_km": 1.2e5, "seed": 7, "threads": 2, "shard_wheels": 50}
+
+
+def fields_of(cfg: FleetConfig) -> dict:
+    """Every field but the provenance of the text (``toml_text``, ``source``)."""
+    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)
+            if f.name not in ("toml_text", "source")}
+
+
+def assert_round_trip(cfg: FleetConfig) -> FleetConfig:
+    d = cfg.to_toml_dict()
+    back = config_from_dict(d)
+    assert fields_of(back) == fields_of(cfg)
+    assert fields_of(parse_config(dump_toml(d))) == fields_of(cfg)
+    assert back.toml_text == dump_toml(d) and back.source == "<dict>"
+    assert back.to_toml_dict() == d
+    return back
+
+
+@pytest.mark.parametrize("cli", [{}, CLI], ids=["as-read", "cli-overrides"])
+@pytest.mark.parametrize("path", FLEET_FILES, ids=lambda p: p.stem)
+def test_shipped_config_round_trip(path, cli):
+    cfg = load_config(path).with_overrides(**cli)
+    back = assert_round_trip(cfg)
+    assert back.overrides == cfg.overrides and back.assumed_defaults_used == cfg.assumed_defaults_used
+    if cli:
+        assert dict(back.overrides) == {"fleet." + k if k == "wheels" else "run." + k: v for k, v in cli.items()}
+        assert back.fleet.wheels == 130 and back.run.seed == 7 and back.run.horizon_years is None
+
+
+@pytest.mark.parametrize("text", [
+    BASE,
+    "[fleet]\nwheels = 10\n[maintenance]\ninterval_km = 1e5\n",  # every assumed default
+    bad("horizon_km = 600000.0", "horizon_years = 2"),
+    bad("overrides = {}", 'overrides = {damping_ratio_default = 0.08, wear_law = "work"}'),
+    # shares x / sum(x) does not map to themselves: taken as written when read back
+    bad("shares = [0.85, 0.15]", "shares = [0.8500004, 0.15]")
+    .replace("wuhan-guangzhou = 0.3}", "wuhan-guangzhou = 0.3, \"a.b c\" = 0.0}")
+    .replace('initial_diameter_mm = {dist = "uniform", low = 830.0, high = 920.0}',
+             'initial_diameter_mm = {dist = "choice", values = [915.0, 875.0, 830.0], shares = [0.2, 0.7, 0.1]}')
+    + '[operation.routes."a.b c"]\nspeeds_kmh = [200.0, 250.0, 300.0]\nshares = [0.3, 0.35, 0.35]\n'
+    + '[assumptions]\n"x.y" = """two\nlines, a \\"quote\\" and µ"""\n',
+    bad('initial_diameter_mm = {dist = "uniform", low = 830.0, high = 920.0}', 'initial_diameter_mm = "new"')
+    .replace("interval_km = 250000.0", "threshold_db = 20.0\ncut_margin_mm = 0.3\nreplacement_diameter_mm = 900.0"),
+], ids=["base", "minimal", "years", "physics-overrides", "odd-shares-keys", "threshold"])
+def test_config_round_trip(text):
+    cfg = parse_config(text)
+    back = assert_round_trip(cfg)
+    assert_round_trip(back.with_overrides(**CLI))
+    assert back.physics.parameters == cfg.physics.parameters  # physics.overrides not applied twice
+
+
+def test_round_trip_needs_no_preset_file(tmp_path, monkeypatch):
+    (tmp_path / "my.toml").write_text(load_preset("dong-cao-2022").replace(name="mine").to_toml())
+    p = tmp_path / "fleet.toml"
+    p.write_text(bad('preset = "dong-cao-2022-calibrated"', 'preset = "my.toml"'))
+    cfg = load_config(p)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    (tmp_path / "my.toml").unlink()
+    back = assert_round_trip(cfg)
+    assert back.physics.preset == "my.toml" and back.physics.parameters.name == "mine"
+
+
+@pytest.mark.parametrize("old, new, where", [
+    ("[resolved]", "[resolved]\nextra = 1", "resolved.extra"),
+    ('  "fleet.cars_per_trainset",', '  "fleet.cars_per_trainsets",', "resolved.assumed_defaults_used[0]"),
+    ("modal_mass_kg = 383.0", "modal_mass_kg = -383.0", "physics.parameters.modal_mass_kg"),
+    ("modal_mass_kg = 383.0", "modal_mass = 383.0", "physics.parameters.modal_mass"),
+])
+def test_bad_resolved_file(old, new, where):
+    text = dump_toml(parse_config(BASE).with_overrides(seed=3).to_toml_dict())
+    err = error_of(bad(old, new, base=text))
+    assert err.where == where, str(err)
+
+
+def test_parameters_only_in_a_resolved_file():
+    err = error_of(bad("overrides = {}", "overrides = {}\nparameters = {}"))
+    assert err.where == "physics.parameters"
+    assert "one of contact_feedback, growth_model, overrides, preset" in str(err)

@@ -13,6 +13,10 @@ from . import friction
 
 KMH = 1.0 / 3.6  # [m/s per km/h]
 
+DIAMETER_RANGE_MM = (600.0, 1300.0)
+"""Plausible wheel diameters [mm]: every diameter a user gives (fleet config, field file, CLI)
+is checked against it, which catches metres or inches."""
+
 
 def lateral_slip_speed(speed_m_s, slip_ratio):
     """``Vb = V sin ψ`` (Section 3.1 of [1]_) [m/s]; ``slip_ratio`` is sin ψ [-]."""

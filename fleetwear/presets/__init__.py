@@ -183,11 +183,40 @@ class WheelRailParameters:
 
 
 def dump_toml(data: dict) -> str:
-    """Serialise a flat dict of str/float/int/bool/list[str] to TOML."""
-    lines = []
-    for key, value in data.items():
-        lines.append(f"{key} = {_toml_value(value)}")
+    """Serialise a dict of str/float/int/bool values and lists of them to TOML; a dict value
+    is a table (``[a.b]``), written after the plain keys of its parent."""
+    lines: list[str] = []
+    _dump_table(data, (), lines)
     return "\n".join(lines) + "\n"
+
+
+def _dump_table(data: dict, path: tuple, lines: list) -> None:
+    tables = []
+    for key, value in data.items():
+        if isinstance(value, dict):
+            tables.append((key, value))
+        else:
+            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
+    for key, value in tables:
+        sub = (*path, key)
+        if lines:
+            lines.append("")
+        lines.append("[" + ".".join(_toml_key(k) for k in sub) + "]")
+        _dump_table(value, sub, lines)
+
+
+def _toml_key(key: str) -> str:
+    """A bare key if it may be one, else a quoted key."""
+    return key if key and all(c.isascii() and (c.isalnum() or c in "_-") for c in key) else _toml_string(key)
+
+
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
+def _toml_string(value: str) -> str:
+    """A TOML basic string (control characters escaped)."""
+    return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7f else c)
+                         for c in value) + '"'
 
 
 def _toml_value(value) -> str:
@@ -196,7 +225,7 @@ def _toml_value(value) -> str:
     if isinstance(value, (int, float)):
         return repr(float(value)) if isinstance(value, float) else str(value)
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return _toml_string(value)
     if isinstance(value, (list, tuple)):
         if not value:
             return "[]"
@@ -216,12 +245,24 @@ def load_preset_file(path) -> WheelRailParameters:
     return WheelRailParameters.from_dict(data, where=f"preset {path.name}")
 
 
-def load_preset(name_or_path: str = DEFAULT_PRESET) -> WheelRailParameters:
-    """A shipped preset by name, or a preset TOML file by path."""
+def resolve_preset(name_or_path, base_dir=None, where: str = "--preset",
+                   suggest: bool = False) -> Path:
+    """The file of a preset: a shipped preset by name, or a ``.toml`` file by path (relative
+    to ``base_dir``, default the working directory). Otherwise a :class:`UserInputError`
+    naming ``where``, with a did-you-mean suggestion of a shipped name when ``suggest``."""
     presets = available_presets()
     if name_or_path in presets:
-        return load_preset_file(presets[name_or_path])
-    if str(name_or_path).endswith(".toml") and Path(name_or_path).exists():
-        return load_preset_file(name_or_path)
-    raise UserInputError("--preset", name_or_path,
-                         f"one of {', '.join(presets)} or a path to a preset .toml file")
+        return presets[name_or_path]
+    path = Path(name_or_path) if base_dir is None else Path(base_dir) / name_or_path
+    if str(name_or_path).endswith(".toml") and path.is_file():
+        return path
+    import difflib
+    hint = difflib.get_close_matches(str(name_or_path), presets, n=1) if suggest else []
+    raise UserInputError(where, name_or_path,
+                         f"one of {', '.join(presets)} or a path to a preset .toml file"
+                         + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+
+
+def load_preset(name_or_path: str = DEFAULT_PRESET) -> WheelRailParameters:
+    """A shipped preset by name, or a preset TOML file by path."""
+    return load_preset_file(resolve_preset(name_or_path))

@@ -1,0 +1,213 @@
+"""Distribution specs of the fleet config (``{dist = "normal", mean = ..., sd = ...}``) and
+their maths: support, mean of the truncated distribution, truncation bounds, and the check
+of a spec against the range its samples must fall in (:func:`parse_distribution`).
+
+Samples are drawn by inverse CDF in :func:`fleetwear.fleet.sampling.distribution_ppf`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass
+
+from ..errors import UserInputError
+from .checks import _check_keys, _list, _number, _positive, _shares
+
+DISTRIBUTIONS = ("fixed", "uniform", "normal", "lognormal", "choice")
+"""Kinds of distribution spec (``dist = ...``)."""
+
+_DIST_KEYS = {
+    "fixed": (("value",), ()),
+    "uniform": (("low", "high"), ()),
+    "normal": (("mean", "sd"), ("low", "high")),
+    "lognormal": (("median", "sigma"), ("low", "high")),
+    "choice": (("values", "shares"), ()),
+}
+"""Required and optional keys of each distribution kind (besides ``dist``)."""
+
+MIN_TRUNCATED_MASS = 1e-9
+"""A truncation window [low, high] must hold more than this probability of the distribution."""
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """A distribution spec; only the fields its kind uses are set (the others are None/()).
+
+    * ``fixed``: ``value``
+    * ``uniform``: ``low``, ``high``
+    * ``normal``: ``mean``, ``sd``, optional truncation ``low``/``high``
+    * ``lognormal``: ``median``, ``sigma`` (of ln x), optional truncation ``low``/``high``
+    * ``choice``: ``values``, ``shares`` (normalised to sum to exactly 1)
+    """
+
+    dist: str
+    value: float | None = None
+    low: float | None = None
+    high: float | None = None
+    mean: float | None = None
+    sd: float | None = None
+    median: float | None = None
+    sigma: float | None = None
+    values: tuple[float, ...] = ()
+    shares: tuple[float, ...] = ()
+
+    @classmethod
+    def fixed(cls, value: float) -> "Distribution":
+        return cls("fixed", value=float(value))
+
+    def support(self) -> tuple[float, float]:
+        """Smallest and largest value a sample can take (may be infinite)."""
+        inf = math.inf
+        if self.dist == "fixed":
+            return self.value, self.value
+        if self.dist == "uniform":
+            return self.low, self.high
+        if self.dist == "normal":
+            return (-inf if self.low is None else self.low), (inf if self.high is None else self.high)
+        if self.dist == "lognormal":
+            return (0.0 if self.low is None else self.low), (inf if self.high is None else self.high)
+        return min(self.values), max(self.values)
+
+    def expected_value(self) -> float:
+        """Mean of the (truncated) distribution."""
+        from scipy.special import ndtr
+        if self.dist == "fixed":
+            return self.value
+        if self.dist == "uniform":
+            return 0.5 * (self.low + self.high)
+        if self.dist == "choice":
+            return float(sum(v * s for v, s in zip(self.values, self.shares)))
+        if self.dist == "normal":
+            if self.low is None and self.high is None:
+                return self.mean
+            from scipy.stats import truncnorm
+            a, b = self._standard_bounds()
+            return float(truncnorm.mean(a, b, loc=self.mean, scale=self.sd))
+        mu, s = math.log(self.median), self.sigma
+        a, b = self._standard_bounds()
+        p = float(ndtr(b) - ndtr(a))
+        return math.exp(mu + 0.5 * s * s) * float(ndtr(b - s) - ndtr(a - s)) / p
+
+    def _standard_bounds(self) -> tuple[float, float]:
+        """Truncation bounds in standard-normal units (of x for normal, of ln x for lognormal)."""
+        if self.dist == "normal":
+            loc, scale, tf = self.mean, self.sd, float
+        else:
+            loc, scale = math.log(self.median), self.sigma
+            tf = lambda v: math.log(v) if v > 0 else -math.inf  # noqa: E731
+        a = -math.inf if self.low is None else (tf(self.low) - loc) / scale
+        b = math.inf if self.high is None else (tf(self.high) - loc) / scale
+        return a, b
+
+    def truncated_mass(self) -> float:
+        """Probability of the untruncated normal/lognormal that falls in [low, high]."""
+        from scipy.special import ndtr
+        a, b = self._standard_bounds()
+        return float(ndtr(b) - ndtr(a))
+
+    def scaled(self, factor: float) -> "Distribution":
+        """The distribution of ``factor * x`` (factor > 0)."""
+        def s(v):
+            return None if v is None else v * factor
+        return dataclasses.replace(
+            self, value=s(self.value), low=s(self.low), high=s(self.high), mean=s(self.mean),
+            sd=s(self.sd), median=s(self.median), values=tuple(v * factor for v in self.values))
+
+    def to_dict(self) -> dict:
+        """The spec as it would be written in TOML."""
+        d = {"dist": self.dist}
+        for k in ("value", "mean", "sd", "median", "sigma", "low", "high"):
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
+        if self.dist == "choice":
+            d["values"], d["shares"] = list(self.values), list(self.shares)
+        return d
+
+
+def parse_distribution(spec, where: str = "distribution", domain=(-math.inf, math.inf),
+                       domain_text: str | None = None, open_low: bool = False,
+                       open_high: bool = False, also: str = "", normalise: bool = True) -> Distribution:
+    """Check a distribution spec (a TOML inline table, or a bare number for ``fixed``).
+
+    ``domain`` is the range every sample must fall in (``open_low``/``open_high`` exclude
+    its ends); a spec whose support leaves it is rejected, e.g. a normal load without a
+    lower truncation ``low`` (it could give negative loads). ``normalise=False`` takes
+    ``choice`` shares as written (they were normalised before; see ``[resolved]``).
+    """
+    kinds = ", ".join(DISTRIBUTIONS)
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        d = Distribution.fixed(_number(where, spec))
+    else:
+        if not isinstance(spec, dict):
+            raise UserInputError(where, spec, "a distribution: a number or a table "
+                                 "{dist = \"fixed\" | \"uniform\" | \"normal\" | \"lognormal\" | "
+                                 "\"choice\", ...}" + (f" {also}" if also else ""))
+        if "dist" not in spec:
+            raise UserInputError(f"{where}.dist", None, f"the kind of distribution: one of {kinds}")
+        kind = spec["dist"]
+        if kind not in DISTRIBUTIONS:
+            hint = difflib.get_close_matches(str(kind), DISTRIBUTIONS, n=1)
+            raise UserInputError(f"{where}.dist", kind, f"one of {kinds}"
+                                 + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+        required, optional = _DIST_KEYS[kind]
+        _check_keys(where, spec, ("dist", *required, *optional), f"a {kind} distribution")
+        for k in required:
+            if k not in spec:
+                raise UserInputError(f"{where}.{k}", None,
+                                     f"a value (a {kind} distribution needs {', '.join(required)})")
+        d = _build_distribution(kind, spec, where, normalise)
+    _check_support(d, spec, where, domain, domain_text, open_low, open_high)
+    return d
+
+
+def _check_support(d: Distribution, spec, where: str, domain, domain_text, open_low, open_high) -> None:
+    """Reject ``d`` if some of its samples can fall outside ``domain``."""
+    lo, hi = d.support()
+    dlo, dhi = domain
+    text = domain_text or f"values in [{dlo:g}, {dhi:g}]"
+    bad_low = lo < dlo or (open_low and lo <= dlo)
+    if d.dist == "lognormal" and lo <= 0.0 <= dlo:  # lognormal samples are > 0 whatever low is
+        bad_low = lo < dlo
+    bad_high = hi > dhi or (open_high and hi >= dhi)
+    if bad_low or bad_high:
+        key = {"fixed": "value", "uniform": "low" if bad_low else "high",
+               "choice": "values"}.get(d.dist, "low" if bad_low else "high")
+        raw = spec.get(key) if isinstance(spec, dict) else spec
+        if raw is None:  # unbounded normal/lognormal: the truncation is missing
+            raise UserInputError(where, spec, f"a distribution whose samples are all {text}: "
+                                 f"set a truncation {key!r}")
+        raise UserInputError(f"{where}.{key}" if isinstance(spec, dict) else where, raw,
+                             f"samples that are all {text}")
+
+
+def _build_distribution(kind: str, spec: dict, where: str, normalise: bool = True) -> Distribution:
+    w = lambda k: f"{where}.{k}"  # noqa: E731
+    if kind == "fixed":
+        return Distribution.fixed(_number(w("value"), spec["value"]))
+    if kind == "choice":
+        values = _list(w("values"), spec["values"], nonempty=True)
+        values = tuple(_number(f"{w('values')}[{i}]", v) for i, v in enumerate(values))
+        shares = _shares(w("shares"), spec["shares"], len(values), "values", normalise)
+        return Distribution("choice", values=values, shares=shares)
+    low = _number(w("low"), spec["low"]) if "low" in spec else None
+    high = _number(w("high"), spec["high"]) if "high" in spec else None
+    if low is not None and high is not None and not low < high:
+        raise UserInputError(w("high"), spec["high"], f"a value > low ({low:g})"
+                             + (" (use dist = \"fixed\" for a single value)" if low == high else ""))
+    if kind == "uniform":
+        return Distribution("uniform", low=low, high=high)
+    if kind == "normal":
+        d = Distribution("normal", mean=_number(w("mean"), spec["mean"]),
+                         sd=_positive(w("sd"), spec["sd"]), low=low, high=high)
+    else:
+        if low is not None and low < 0:
+            raise UserInputError(w("low"), spec["low"], "a truncation >= 0 (lognormal samples are > 0)")
+        if high is not None and high <= 0:
+            raise UserInputError(w("high"), spec["high"], "a truncation > 0 (lognormal samples are > 0)")
+        d = Distribution("lognormal", median=_positive(w("median"), spec["median"]),
+                         sigma=_positive(w("sigma"), spec["sigma"]), low=low, high=high)
+    if (low is not None or high is not None) and not d.truncated_mass() > MIN_TRUNCATED_MASS:
+        raise UserInputError(where, spec, "a truncation window [low, high] that holds some of "
+                             "the distribution (it lies too far in a tail)")
+    return d
