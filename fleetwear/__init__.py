@@ -3,16 +3,29 @@
 The physics follows Dong & Cao (2022), "Polygonal Wear Mechanism of High-Speed Train
 Wheels Based on Lateral Friction Self-Excited Vibration", Machines 10(8), 608,
 doi:10.3390/machines10080608. See ``docs/model.md`` for every departure from the paper.
+
+The public API (:mod:`fleetwear.api`, ``docs/api.md``)::
+
+    import fleetwear
+    result = fleetwear.run(fleetwear.load_config("configs/crh3-fleet.toml", wheels=64))
+    result.lifecycle, result.events, result.summary.to_dict()
+
+Its names are imported on first use, so ``import fleetwear`` stays cheap.
 """
-from importlib.metadata import PackageNotFoundError, version as _version
+from ._version import CITATION, __version__  # noqa: F401
 
-try:
-    __version__ = _version("fleetwear")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+_API = ("init", "load_config", "run", "load_run", "report", "compare", "FleetConfig",
+        "FleetResult", "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate")
 
-CITATION = (
-    "Dong, Y.; Cao, S. Polygonal Wear Mechanism of High-Speed Train Wheels Based on "
-    "Lateral Friction Self-Excited Vibration. Machines 2022, 10, 608. "
-    "doi:10.3390/machines10080608"
-)
+__all__ = ["__version__", "CITATION", *_API]
+
+
+def __getattr__(name):
+    if name in _API:
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

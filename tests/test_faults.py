@@ -15,9 +15,11 @@ import pyarrow.parquet as pq
 import pytest
 from fleet_cases import N_STEPS, N_WHEELS, SHARD_TOML, assert_same_rows, sorted_table
 
+import fleetwear
 from fleetwear.cli.main import main
 from fleetwear.fleet import parse_config
 from fleetwear.fleet import simulate as sim
+from fleetwear.fleet import stepper
 from fleetwear.io.parquet import dataset_files
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +37,7 @@ def base(tmp_path_factory):
 def reference(base):
     """The uninterrupted run (with its report, for report/compare below)."""
     out = base / "reference"
-    sim.run_fleet(parse_config(SHARD_TOML, name="shards"), out, progress=False)
+    fleetwear.run(parse_config(SHARD_TOML, name="shards"), out, progress=False)
     return out
 
 
@@ -105,9 +107,9 @@ def test_a_nonfinite_wheel_is_flagged_and_the_others_go_on(base, reference, monk
     def poison(step, wheel_id, profiles):
         if step == 1:
             profiles.deviation_m[wheel_id == 3, 7] = np.nan
-    monkeypatch.setattr(sim, "STEP_HOOK", poison)
+    monkeypatch.setattr(stepper, "STEP_HOOK", poison)
     out = base / "nan"
-    s = sim.run_fleet(parse_config(SHARD_TOML, name="shards"), out, progress=False, report=False)
+    s = sim.run_fleet(parse_config(SHARD_TOML, name="shards"), out, progress=False).summary
     assert s["nonfinite_wheels"] == 1 and s["wheels"] == N_WHEELS - 1
     lc = sorted_table(out, "lifecycle").to_pandas()
     w3 = lc[lc["wheel_id"] == 3]
@@ -191,7 +193,7 @@ def test_repeated_kill_resume_cycles(base, tmp_path):
     cfg_path = tmp_path / "long.toml"
     cfg_path.write_text(toml)
     ref = tmp_path / "ref"
-    sim.run_fleet(parse_config(toml, name="long"), ref, progress=False, report=False)
+    sim.run_fleet(parse_config(toml, name="long"), ref, progress=False)
     rng = np.random.default_rng(int(os.environ.get("FLEETWEAR_KILL_SEED", "0")))
     out, kills, starts = tmp_path / "cycled", 0, 0
     cycles = int(os.environ.get("FLEETWEAR_KILL_CYCLES", "10"))

@@ -1,6 +1,5 @@
 """The fleet lifecycle simulation (fleetwear.fleet.simulate) and the run / report / compare
 commands, on a tiny fleet: 24 wheels, 4 steps of 10,000 km, 5 revolutions per window."""
-import argparse
 import contextlib
 import io
 import json
@@ -16,7 +15,6 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from fleetwear.cli.fleet_commands import add_fleet_parsers
 from fleetwear.errors import UserInputError
 from fleetwear.fleet import load_config, parse_config
 from fleetwear.fleet import simulate as sim
@@ -58,29 +56,16 @@ TINY_TOML = textwrap.dedent("""\
 N_WHEELS, N_STEPS = 24, 4
 
 
-def parser():
-    """A stand-in for fleetwear.cli.main.build_parser with only the fleet commands."""
-    p = argparse.ArgumentParser(prog="fleetwear")
-    sub = p.add_subparsers(dest="command", required=True)
-
-    def cmd(name, help_):
-        q = sub.add_parser(name, help=help_)
-        q.add_argument("--json", action="store_true")
-        return q
-
-    add_fleet_parsers(sub, cmd)
-    return p
-
-
 def call(argv):
-    """Run a fleet command; returns (rc, stdout)."""
-    from fleetwear.cli import fleet_commands
-    args = parser().parse_args(argv)
+    """Run a fleet command's handler from the CLI's table (a user error raises, as the
+    handler does; ``main`` turns it into exit code 2); returns (rc, stdout)."""
+    from fleetwear.cli.main import COMMANDS, build_parser
+    args = build_parser().parse_args(argv)
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Taichi already runs")
-        rc = getattr(fleet_commands, "cmd_" + args.command)(args)
-    return rc, buf.getvalue()
+        rc = COMMANDS[args.command].run(args)
+    return rc or 0, buf.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +82,7 @@ def run_a(base):
     orig = sim.run_fleet
 
     def checked(*a, **k):
-        return orig(*a, check_invariants=True, **k)
+        return orig(*a, **{**k, "check_invariants": True})
     sim.run_fleet = checked
     try:
         rc, stdout = call(["run", str(base / "tiny.toml"), "--out", str(out), "--json", "--no-progress"])
@@ -116,10 +101,9 @@ def run_b(base, run_a):
     (out / "lifecycle.parquet").write_text("an earlier run")
     threads = 2 if run_a[1]["threads"] == 1 else 1
     code = textwrap.dedent(f"""
-        from fleetwear.fleet import load_config, parse_config
-        from fleetwear.fleet.simulate import run_fleet
-        cfg = load_config({str(base / 'tiny.toml')!r}).with_overrides(threads={threads})
-        s = run_fleet(cfg, {str(out)!r}, progress=False, force=True)
+        import fleetwear
+        cfg = fleetwear.load_config({str(base / 'tiny.toml')!r}, threads={threads})
+        s = fleetwear.run(cfg, {str(out)!r}, progress=False, force=True).summary
         assert s["threads"] == {threads}, s["threads"]
         """)
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=300,
@@ -291,10 +275,10 @@ def test_bad_config_or_existing_out_write_nothing(base, run_a, tmp_path):
 
 
 def test_failed_run_leaves_nothing(base, tmp_path, monkeypatch):
-    def boom(config, run_dir, **kw):
+    def boom(config, run_dir=None, **kw):
         (Path(run_dir) / "lifecycle.parquet").write_text("half")
         raise RuntimeError("engine failed")
-    monkeypatch.setattr(sim, "simulate_into", boom)
+    monkeypatch.setattr(sim, "simulate_tables", boom)
     out = tmp_path / "new" / "deeper" / "run"
     with pytest.raises(RuntimeError, match="engine failed"):
         sim.run_fleet(load_config(base / "tiny.toml"), out, progress=False)
@@ -357,7 +341,7 @@ def test_coherent_bound_and_no_feedback_runs(tmp_path):
     short = TINY_TOML.replace("horizon_km = 40000.0", "horizon_km = 20000.0")
     bound = parse_config(short.replace("[run]", '[physics]\ngrowth_model = "coherent-bound"\n\n[run]'), name="bound")
     assert bound.physics.growth_model == "coherent-bound"
-    s = sim.run_fleet(bound, tmp_path / "bound", progress=False, report=False)
+    s = sim.run_fleet(bound, tmp_path / "bound", progress=False).summary
     assert s["growth_model"] == "coherent-bound" and "upper bound" in s["growth_model_kind"]
     assert "upper bound" in read_metadata(tmp_path / "bound" / "lifecycle.parquet")["fleetwear.growth_model_kind"]
     off = parse_config(short.replace("[run]", "[physics]\ncontact_feedback = false\n\n[run]"), name="off")

@@ -16,8 +16,8 @@ from fleetwear.io.field import read_field_cases
 from fleetwear.io.parquet import (EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS,
                                   LifecycleWriter)
 from fleetwear.io.profiles import PROFILES_SCHEMA, profiles_schema, read_profiles
-from fleetwear.report import build_report, compare_runs, load_run, write_comparison
-from fleetwear.report.rundir import config_from_metadata
+from fleetwear.reporting import build_report, compare_runs, load_run, write_comparison
+from fleetwear.reporting.rundir import config_from_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELD = ROOT / "data" / "field" / "dong_cao_2022_table1.csv"
@@ -212,17 +212,21 @@ def test_wheel_life_hand_made(cfg):
     assert basis["fleet_rate_mm_per_100000_km"] == pytest.approx(9.0)
 
 
-def test_daily_km_from_sampling(cfg):
-    """Without a daily_km column or argument, years use the re-drawn fleet's daily km."""
+def test_daily_km_from_the_sampled_fleet(cfg):
+    """Years use the daily km a run passes (its sampled fleet, FleetResult.fleet); nothing
+    re-draws the fleet: without it the expectation of operation.daily_km is used."""
     from fleetwear.fleet import sample_fleet
     lc_df, ev_df = frames(*synthetic_tables())
-    lives, basis = wheel_lives(lc_df, ev_df, cfg)
     daily = sample_fleet(cfg).daily_km
+    lives, basis = wheel_lives(lc_df, ev_df, cfg, daily_km=daily)
     np.testing.assert_allclose(lives["daily_km"], daily[lives["wheel_id"]])
-    assert basis["daily_km_source"].startswith("sample_fleet")
-    s = summarise(lc_df, ev_df, cfg)
+    assert basis["daily_km_source"] == "argument daily_km"
+    s = summarise(lc_df, ev_df, cfg, daily_km=daily)
     assert s["mean_wheel_life_km"] == pytest.approx(lives["life_km"].mean())
     assert s["mean_wheel_life_years"] == pytest.approx(lives["life_years"].mean())
+    plain, basis = wheel_lives(lc_df, ev_df, cfg)
+    assert basis["daily_km_source"] == "E[operation.daily_km]"
+    np.testing.assert_allclose(plain["daily_km"], cfg.operation.daily_km.expected_value())
 
 
 def test_diameter_bands():

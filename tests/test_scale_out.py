@@ -22,7 +22,7 @@ def cfg():
 def reference(cfg, tmp_path_factory):
     """One process, one shard: the run of today."""
     out = tmp_path_factory.mktemp("scale") / "one"
-    s = sim.run_fleet(cfg, out, progress=False, report=False)
+    s = sim.run_fleet(cfg, out, progress=False).summary
     assert s["shards"] == 1 and s["shard_wheels"] == N_WHEELS
     return out
 
@@ -46,7 +46,7 @@ def test_shard_layout():
 def test_shard_sizes_give_identical_rows(cfg, reference, tmp_path):
     for size in (5, 8):
         out = tmp_path / f"s{size}"
-        s = sim.run_fleet(cfg.with_overrides(shard_wheels=size), out, progress=False, report=False)
+        s = sim.run_fleet(cfg.with_overrides(shard_wheels=size), out, progress=False).summary
         assert s["shards"] == -(-N_WHEELS // size)
         assert len(list((out / "lifecycle.parquet").iterdir())) == s["shards"]
         # a part per shard and checkpoint interval (checkpoint_every = 1)
@@ -57,15 +57,15 @@ def test_shard_sizes_give_identical_rows(cfg, reference, tmp_path):
 
 def test_one_and_two_workers_give_identical_rows(cfg, reference, client, tmp_path):
     out1 = tmp_path / "w1"
-    s1 = sim.run_fleet(cfg.with_overrides(shard_wheels=5), out1, progress=False, report=False,
-                       client=client)
+    s1 = sim.run_fleet(cfg.with_overrides(shard_wheels=5), out1, progress=False,
+                       client=client).summary
     assert s1["shards"] == 4
     assert_same_rows(reference, out1)
     client.cluster.scale(2)
     client.wait_for_workers(2, timeout=120)
     out2 = tmp_path / "w2"
-    s2 = sim.run_fleet(cfg.with_overrides(shard_wheels=3), out2, progress=False, report=False,
-                       client=client)
+    s2 = sim.run_fleet(cfg.with_overrides(shard_wheels=3), out2, progress=False,
+                       client=client).summary
     assert s2["shards"] == 6
     assert_same_rows(reference, out2)
     # without --shard-wheels the fleet is spread over the workers: one shard each
@@ -81,8 +81,8 @@ def test_lost_worker_retries_the_shard_from_its_checkpoint(cfg, reference, clien
     client.run(exec, f"import os; os.environ[{sh.KILL_ENV!r}] = '1:2'")
     try:
         out = tmp_path / "lost"
-        s = sim.run_fleet(cfg.with_overrides(shard_wheels=8), out, progress=False, report=False,
-                          client=client)
+        s = sim.run_fleet(cfg.with_overrides(shard_wheels=8), out, progress=False,
+                          client=client).summary
     finally:
         client.run(exec, f"import os; os.environ.pop({sh.KILL_ENV!r}, None)")
     after = set(client.run(os.getpid).values())

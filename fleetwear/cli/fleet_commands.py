@@ -1,9 +1,5 @@
-"""The fleet subcommands: ``run``, ``report`` and ``compare``.
-
-Wired into :func:`fleetwear.cli.main.build_parser` by :func:`add_fleet_parsers`, which adds
-the subparsers and registers :func:`cmd_run`, :func:`cmd_report` and :func:`cmd_compare` in
-:mod:`fleetwear.cli.commands`, where :func:`fleetwear.cli.main.main` looks handlers up
-(``cmd_<name>``).
+"""The fleet subcommands: ``run``, ``report`` and ``compare``, thin over :mod:`fleetwear.api`
+(:data:`COMMANDS`, listed by :mod:`fleetwear.cli.main`).
 
 Every user mistake (missing or bad config, an existing ``--out`` without ``--force``, a
 directory that is not a run directory) raises :class:`~fleetwear.errors.UserInputError`
@@ -16,7 +12,10 @@ import math
 import sys
 from pathlib import Path
 
+from .. import api
 from ..errors import UserInputError
+from .command import Command
+from .output import emit
 
 DEFAULT_REPORTS_DIR = Path("reports")
 """``run`` writes into ``reports/<config name>/`` unless ``--out`` is given."""
@@ -25,14 +24,7 @@ DEFAULT_COMPARE_FILE = DEFAULT_REPORTS_DIR / "compare.html"
 """``compare`` writes its page here unless ``--out`` is given."""
 
 
-def add_fleet_parsers(sub, cmd) -> None:
-    """Add the ``run``, ``report`` and ``compare`` subparsers.
-
-    ``cmd(name, help)`` is :func:`fleetwear.cli.main.build_parser`'s helper that creates a
-    subparser with ``--json``; ``sub`` is its subparsers action (unused, kept for
-    extensions). Also registers the handlers in :mod:`fleetwear.cli.commands`.
-    """
-    p = cmd("run", "simulate a fleet's wheel lifecycle: Parquet tables, summary.json, report.html")
+def _args_run(p):
     p.add_argument("config", help="fleet config TOML file (docs/config.md)")
     p.add_argument("--out", help="run directory to create (default reports/<config name>/)")
     p.add_argument("--force", action="store_true", help="replace an earlier run directory at --out")
@@ -52,39 +44,21 @@ def add_fleet_parsers(sub, cmd) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted run in --out from its last checkpoint")
 
-    p = cmd("report", "rebuild report.html of a run directory from its data")
+
+def _args_report(p):
     p.add_argument("dir", help="run directory (written by `fleetwear run`)")
 
-    p = cmd("compare", "compare run directories: a table and an HTML page of bar charts")
+
+def _args_compare(p):
     p.add_argument("dirs", nargs="+", metavar="DIR", help="two or more run directories")
     p.add_argument("--out", help=f"HTML file to write (default {DEFAULT_COMPARE_FILE})")
-
-    from . import commands
-    for f in (cmd_run, cmd_report, cmd_compare):
-        setattr(commands, f.__name__, f)
-
-
-def _emit(obj, as_json, text):
-    from .main import emit
-    emit(obj, as_json, text)
 
 
 def _run_dir(path, where: str) -> Path:
     """A complete run directory, else a one-line UserInputError (see
-    :func:`fleetwear.report.rundir.check_run_dir`)."""
-    from ..report.rundir import check_run_dir
+    :func:`fleetwear.reporting.rundir.check_run_dir`)."""
+    from ..reporting.rundir import check_run_dir
     return check_run_dir(path, where)
-
-
-def _atomic_replace(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
-    ``path`` (with the umask's permissions); on any error nothing is left behind."""
-    from ..io.atomic import atomic_replace
-    atomic_replace(path, write)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    _atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def _field_lines(fc: dict) -> list[str]:
@@ -101,39 +75,28 @@ def _field_lines(fc: dict) -> list[str]:
     return lines
 
 
-def _client(args):
-    """A Dask client for --workers / --scheduler, or a null context (one process)."""
-    workers, scheduler = getattr(args, "workers", None), getattr(args, "scheduler", None)
-    if workers is None and scheduler is None:
-        return contextlib.nullcontext(None)
-    from ..fleet.distributed import connect
-    return connect(workers=workers, scheduler=scheduler)
-
-
 def cmd_run(args):
-    from ..fleet.config import load_config
-    from ..fleet.simulate import check_out_dir, check_resume_dir, run_fleet
-    cfg = load_config(args.config)
-    cfg = cfg.with_overrides(wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
-                             threads=args.threads, shard_wheels=getattr(args, "shard_wheels", None))
+    from ..fleet.simulate import check_out_dir, check_resume_dir
+    cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
+                          threads=args.threads, shard_wheels=args.shard_wheels)
     out = Path(args.out) if args.out else DEFAULT_REPORTS_DIR / cfg.name
-    resume = bool(getattr(args, "resume", False))
-    if resume and args.force:
+    if args.resume and args.force:
         raise UserInputError("--resume", True, "either --resume or --force, not both")
-    if getattr(args, "workers", None) is not None and args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise UserInputError("--workers", args.workers, "a number of worker processes >= 1")
     # before any work (run_fleet checks again)
-    if resume:
+    if args.resume:
         check_resume_dir(out, cfg)
     else:
         check_out_dir(out, args.force)
-    # run_fleet initialises Taichi with cfg.run.threads (= --threads when given). Taichi
+    # the run initialises Taichi with cfg.run.threads (= --threads when given). Taichi
     # prints its banner to stdout (on import and on ti.init): keep stdout for the result.
-    with contextlib.redirect_stdout(sys.stderr), _client(args) as client:
-        summary = run_fleet(cfg, out, progress=not args.no_progress, force=args.force,
-                            resume=resume, client=client)
+    with contextlib.redirect_stdout(sys.stderr):
+        result = api.run(cfg, out, workers=args.workers, scheduler=args.scheduler,
+                         progress=not args.no_progress, force=args.force, resume=args.resume)
+    summary = result.to_dict()
     if args.json:
-        _emit(summary, True, None)
+        emit(summary, True, None)
         return 0
     fc = summary.get("field_check") or {}
     n_ev = summary.get("events") or {}
@@ -143,20 +106,14 @@ def cmd_run(args):
             f"on {summary['threads']} thread(s), {summary['shards']} shard(s)"
             + (f", {summary['nonfinite_wheels']} non-finite wheel(s)" if summary.get("nonfinite_wheels") else ""))
     tail = f"field check: {'all ok' if fc.get('all_ok') else 'NOT all ok'}"
-    _emit(summary, False, "\n".join([head, *_field_lines(fc), tail]))
+    emit(summary, False, "\n".join([head, *_field_lines(fc), tail]))
     return 0
 
 
 def cmd_report(args):
-    import warnings
-
-    from ..report.html import build_report
     run_dir = _run_dir(args.dir, "DIR")
-    out = run_dir / "report.html"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        _atomic_replace(out, lambda tmp: build_report(run_dir, out_path=tmp))
-    _emit({"report": str(out)}, args.json, f"wrote {out}")
+    out = api.report(api.load_run(run_dir), run_dir / "report.html")
+    emit({"report": str(out)}, args.json, f"wrote {out}")
     return 0
 
 
@@ -182,19 +139,18 @@ def cmd_compare(args):
 
     import pandas as pd
 
-    from ..report.compare import METRICS, compare_runs
+    from ..reporting.compare import METRICS
     if len(args.dirs) < 2:
         raise UserInputError("DIR", args.dirs, "at least two run directories to compare")
     dirs = [_run_dir(d, f"DIR {i + 1}") for i, d in enumerate(args.dirs)]
     out = _compare_out(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        table, html = compare_runs(dirs)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write_text(out, html)
+        table = api.compare([api.load_run(d) for d in dirs], out)
     rows = [{k: _nan_to_none(v) for k, v in r.items()} for r in table.to_dict(orient="records")]
     if args.json:
-        _emit({"runs": rows, "html": str(out)}, True, None)
+        emit({"runs": rows, "html": str(out)}, True, None)
         return 0
     units = {m[0]: m[2] for m in METRICS}
     shown = table.copy()
@@ -202,9 +158,14 @@ def cmd_compare(args):
     with pd.option_context("display.width", 200, "display.max_columns", None,
                            "display.float_format", "{:.4g}".format):
         text = shown.to_string(index=False)
-    _emit({"runs": rows, "html": str(out)}, False, f"{text}\nwrote {out}")
+    emit({"runs": rows, "html": str(out)}, False, f"{text}\nwrote {out}")
     return 0
 
 
-__all__ = ["add_fleet_parsers", "cmd_run", "cmd_report", "cmd_compare", "DEFAULT_REPORTS_DIR",
-           "DEFAULT_COMPARE_FILE"]
+COMMANDS = (
+    Command("run", "simulate a fleet's wheel lifecycle: Parquet tables, summary.json, report.html",
+            _args_run, cmd_run),
+    Command("report", "rebuild report.html of a run directory from its data", _args_report, cmd_report),
+    Command("compare", "compare run directories: a table and an HTML page of bar charts",
+            _args_compare, cmd_compare),
+)

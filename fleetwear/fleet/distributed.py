@@ -4,7 +4,9 @@ Each shard (:mod:`fleetwear.fleet.shards`) is one task, :func:`_shard_task`: it 
 fleetwear in the worker process, initialises Taichi there once (the first task of the
 process does it, with ``run.threads``; :mod:`fleetwear._taichi`), simulates its wheels over
 the whole horizon and writes its own Parquet parts and checkpoints into the run directory
-(a shared filesystem on a real cluster). Nothing but the small result dict travels back.
+(a shared filesystem on a real cluster; none for an in-memory run). The shard's tables
+travel back in its result (:func:`fleetwear.fleet.shards.run_shard`), so the client holds
+the whole run in memory, as :class:`~fleetwear.fleet.result.FleetResult` does.
 
 Faults: a task whose worker process dies (killed, out of memory) is given to another
 worker by the scheduler, up to ``distributed.scheduler.allowed-failures`` times
@@ -81,7 +83,7 @@ def connect(workers: int | None = None, scheduler: str | None = None):
         cluster.close()
 
 
-def _shard_task(config, run_dir: str, spec, line_method: str, check_invariants: bool) -> dict:
+def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invariants: bool) -> dict:
     """One shard on a worker (see the module docstring)."""
     import sys
 
@@ -102,7 +104,7 @@ def run_shards(client, config, run_dir, layout, *, line_method: str, check_invar
     from distributed import KilledWorker, as_completed
     from tqdm import tqdm
     token = uuid.uuid4().hex[:8]
-    futures = [client.submit(_shard_task, config, str(run_dir), spec, line_method, check_invariants,
+    futures = [client.submit(_shard_task, config, None if run_dir is None else str(run_dir), spec, line_method, check_invariants,
                              key=f"fleetwear-shard-{spec.index:05d}-{token}", pure=False, retries=1)
                for spec in layout]
     index = {f.key: spec.index for f, spec in zip(futures, layout)}

@@ -85,49 +85,86 @@ def _maybe_kill(shard: int, next_step: int) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _read_committed(run_dir: Path, shard: int, before_step: int) -> dict[str, list]:
+    """The tables of ``shard`` committed before ``before_step`` (a resumed shard's earlier
+    rows: they were computed by the interrupted process)."""
+    import pyarrow.parquet as pq
+
+    from ..io.parquet import dataset_files, part_first_step
+    out = {name: [] for name in TABLES}
+    for name in TABLES:
+        d = run_dir / f"{name}.parquet" / f"shard={shard:05d}"
+        if d.is_dir():
+            for p in dataset_files(d.parent):
+                if p.parent == d and part_first_step(p) < before_step:
+                    out[name].append(pq.read_table(p))
+    return out
+
+
 def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invariants: bool = False,
               on_step=None) -> dict:
-    """Simulate shard ``spec`` over the whole horizon into ``run_dir``, continuing from its
-    checkpoint if it has one; returns ``{"shard", "threads", "profile_wheels", "steps_run"}``.
+    """Simulate shard ``spec`` over the whole horizon; returns ``{"shard", "threads",
+    "profile_wheels", "steps_run", "tables"}``, ``tables`` mapping each of :data:`TABLES`
+    to the shard's rows as one :class:`pyarrow.Table` (all steps, in step order).
+
+    With a ``run_dir`` the shard also writes its Parquet parts and checkpoints there and
+    continues from its checkpoint if it has one (its earlier rows are then read from the
+    committed parts); with ``run_dir=None`` it runs in memory only.
 
     Taichi is initialised once per process (:func:`fleetwear._taichi.init`, ``run.threads``)
     when the first shard of the process builds its engine. ``on_step(1)`` is called after
     every step (a progress bar).
     """
-    from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, LifecycleWriter, part_path
+    import pyarrow as pa
+
+    from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, LifecycleWriter, part_path, to_table
+    from ..analysis.polygon_growth import N_BINS
     from ..io.profiles import profiles_schema
     from .checkpoint import config_fingerprint, load_checkpoint, save_checkpoint
-    from .simulate import ShardSimulator
-    run_dir = Path(run_dir)
+    from .stepper import ShardSimulator, profile_sample_ids
+    run_dir = None if run_dir is None else Path(run_dir)
     fingerprint = config_fingerprint(config)
     n_steps, every = config.run.n_steps, config.run.checkpoint_every
-    state = load_checkpoint(run_dir, spec.index, spec.wheel_id, fingerprint)
+    state = None if run_dir is None else load_checkpoint(run_dir, spec.index, spec.wheel_id, fingerprint)
     start = 0 if state is None else state.next_step
+    kept = {name: [] for name in TABLES} if start == 0 else _read_committed(run_dir, spec.index, start)
+    schemas = {"lifecycle": LIFECYCLE_SCHEMA, "events": EVENTS_SCHEMA, "profiles": profiles_schema(N_BINS)}
+
+    def result(threads):
+        tables = {name: pa.concat_tables([t.replace_schema_metadata(None) for t in kept[name]])
+                  if kept[name] else schemas[name].empty_table() for name in TABLES}
+        n_profiles = int(np.isin(spec.wheel_id, profile_sample_ids(config.fleet.wheels)).sum())
+        return {"shard": spec.index, "threads": threads, "profile_wheels": n_profiles,
+                "steps_run": n_steps - start, "tables": tables}
+
     if start >= n_steps:
-        return {"shard": spec.index, "threads": 0, "profile_wheels": 0, "steps_run": 0}
+        return result(0)
     sim = ShardSimulator(config, spec.wheel_id, line_method)
     if state is None:
         state = sim.initial_state()
-    _remove_uncommitted(run_dir, spec.index, start)
+    if run_dir is not None:
+        _remove_uncommitted(run_dir, spec.index, start)
     meta = {"fleetwear.shard": str(spec.index)}
-    schemas = {"lifecycle": LIFECYCLE_SCHEMA, "events": EVENTS_SCHEMA,
-               "profiles": profiles_schema(sim.n_bins)}
     extra = {"profiles": {"fleetwear.profile_wheels": sim.wheel_id[sim.kept].tolist()}}
     for lo in range(start, n_steps, every):
-        paths = {name: part_path(run_dir / f"{name}.parquet", spec.index, lo) for name in TABLES}
-        for p in paths.values():
-            p.parent.mkdir(parents=True, exist_ok=True)
         with contextlib.ExitStack() as stack:   # each part renamed into place on success ...
-            writers = {name: stack.enter_context(LifecycleWriter(
-                paths[name], schemas[name], config=config, metadata={**meta, **extra.get(name, {})}))
-                for name in TABLES}
+            writers = {}
+            if run_dir is not None:
+                for name in TABLES:
+                    path = part_path(run_dir / f"{name}.parquet", spec.index, lo)
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    writers[name] = stack.enter_context(LifecycleWriter(
+                        path, schemas[name], config=config, metadata={**meta, **extra.get(name, {})}))
             for step in range(lo, min(lo + every, n_steps)):
                 rows = sim.step(state, step, check_invariants=check_invariants)
-                for name, cols in zip(TABLES, rows):
-                    writers[name].write(cols)
+                for name, cols in rows.by_table().items():
+                    table = to_table(cols, schemas[name])
+                    kept[name].append(table)
+                    if name in writers:
+                        writers[name].write(table)
                 if on_step is not None:
                     on_step(1)
-        save_checkpoint(run_dir, spec.index, spec.wheel_id, state, fingerprint)  # ... then committed
-        _maybe_kill(spec.index, state.next_step)
-    return {"shard": spec.index, "threads": sim.threads, "profile_wheels": int(sim.kept.size),
-            "steps_run": n_steps - start}
+        if run_dir is not None:
+            save_checkpoint(run_dir, spec.index, spec.wheel_id, state, fingerprint)  # ... then committed
+            _maybe_kill(spec.index, state.next_step)
+    return result(sim.threads)

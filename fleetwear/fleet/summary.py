@@ -55,10 +55,9 @@ measured as ``x = (step + 1) × run.step_km`` (the end of the step).
 
 The mean is over all physical wheels seen. Years: each wheel's life km / (365 × the
 daily km of its position). The daily km is, in this order of preference, a ``daily_km``
-column of the lifecycle table, the ``daily_km`` argument, or the fleet re-drawn with
-``sample_fleet(config)`` (the sampling contract of :mod:`fleetwear.fleet.sampling`:
-routes and daily km are keyed on (seed, trainset)),
-or, when the config's fleet is smaller than the table's, ``E[operation.daily_km]``.
+column of the lifecycle table, the ``daily_km`` argument (a fleet run passes the sampled
+fleet's, :attr:`fleetwear.fleet.FleetResult.fleet`, also in ``wheels.parquet``), or
+``E[operation.daily_km]`` (a run directory from before ``wheels.parquet``).
 ``life_estimate`` in the summary says how many lives were fully observed.
 """
 from __future__ import annotations
@@ -175,10 +174,6 @@ def _daily_km_per_wheel(lifecycle_df, config, wheel_ids, daily_km):
         if arr.ndim == 0:
             return np.full(len(wheel_ids), float(arr)), "argument daily_km"
         return arr[np.asarray(wheel_ids, dtype=np.int64)], "argument daily_km"
-    if len(wheel_ids) and int(np.max(wheel_ids)) < config.fleet.wheels and int(np.min(wheel_ids)) >= 0:
-        from .sampling import sample_fleet
-        fs = sample_fleet(config, np.asarray(wheel_ids, dtype=np.int64))
-        return fs.daily_km, "sample_fleet(config)"
     return (np.full(len(wheel_ids), config.operation.daily_km.expected_value()),
             "E[operation.daily_km]")
 

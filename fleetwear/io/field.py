@@ -14,8 +14,10 @@ A field file is a CSV with one row per observed case and the columns of
   (Dong & Cao 2022, eqs. 4-5); may be empty
 * ``case`` (unique, not empty), ``train``, ``source``: text
 
-``data/field/dong_cao_2022_table1.csv`` holds Table 1 of Dong & Cao (2022),
-Machines 10, 608 (CRH3 at 300 km/h, three diameters over the wheel's life).
+:data:`DEFAULT_FIELD_FILE` (``fleetwear/data/dong_cao_2022_table1.csv``, shipped with the
+package; ``data/field/dong_cao_2022_table1.csv`` in a source checkout links to it) holds
+Table 1 of Dong & Cao (2022), Machines 10, 608 (CRH3 at 300 km/h, three diameters over the
+wheel's life).
 """
 import csv
 import math
@@ -24,15 +26,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..data import field_table1_path
 from ..errors import UserInputError
+from ..physics.wheel import DIAMETER_RANGE_MM
 
 FIELD_COLUMNS = ("case", "train", "speed_kmh", "diameter_mm", "order_low", "order_high",
                  "frequency_hz", "source")
 """Required columns of a field file, in their documented order."""
 
-DIAMETER_RANGE_MM = (600.0, 1300.0)
-"""Accepted wheel diameters [mm] (a plausibility check on units: metres or inches fail)."""
-
+DEFAULT_FIELD_FILE = field_table1_path()
+"""Table 1 of Dong & Cao (2022), shipped as package data (:mod:`fleetwear.data`)."""
 
 def _number(where, raw, expected, allow_empty=False):
     """Parse a cell as a finite float; empty gives NaN when ``allow_empty``."""

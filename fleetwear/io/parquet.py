@@ -55,63 +55,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-N_ORDER_LEVELS = 40
-"""Length of ``order_levels_db``: orders 1 .. 40 (``fleetwear.fleet.MAX_ORDER``)."""
+from .schema import (EVENT_VALUES, EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS,  # noqa: F401
+                     REASON_VALUES, STATUS_VALUES, WHEELS_SCHEMA, EventCode, ReasonCode, StatusCode, _f)
+from .schema import DICTIONARIES as _DICTIONARIES
 
-EVENT_VALUES = ("none", "reprofile", "replace")
-"""Dictionary of the ``event`` column; integer codes index this tuple."""
-
-REASON_VALUES = ("interval", "threshold", "scrap")
-"""Dictionary of the ``reason`` column; integer codes index this tuple."""
-
-STATUS_VALUES = ("ok", "nonfinite")
-"""Dictionary of the ``status`` column: ``nonfinite`` marks a wheel whose state went NaN or
-infinite; it is frozen from that step on and left out of the summary's statistics."""
-
-_DICT_TYPE = pa.dictionary(pa.int8(), pa.string())
-_DICTIONARIES = {"event": EVENT_VALUES, "reason": REASON_VALUES, "status": STATUS_VALUES}
-_DEFAULT_CODES = {"status": 0}   # columns a writer may leave out, with the code they get
+_DEFAULT_CODES = {"status": int(StatusCode.OK)}   # columns a writer may leave out, with the code they get
 _DEFAULT_VALUES = {"locked": False, "windows": np.int16(1)}   # ... and with the value they get
-
-
-def _f(name, type_):
-    return pa.field(name, type_, nullable=False)
-
-
-LIFECYCLE_SCHEMA = pa.schema([
-    _f("wheel_id", pa.int32()),
-    _f("step", pa.int32()),
-    _f("distance_km", pa.float64()),
-    _f("distance_since_reprofile_km", pa.float64()),
-    _f("diameter_mm", pa.float64()),
-    _f("speed_kmh", pa.float64()),
-    _f("load_kn", pa.float64()),
-    _f("damping_ratio", pa.float64()),
-    _f("self_excited", pa.bool_()),
-    _f("frequency_hz", pa.float64()),
-    _f("dominant_order", pa.int16()),
-    _f("polygon_amplitude_um", pa.float64()),
-    _f("polygon_level_db", pa.float64()),
-    _f("mean_wear_mm", pa.float64()),
-    _f("event", _DICT_TYPE),
-    _f("order_levels_db", pa.list_(pa.float32(), N_ORDER_LEVELS)),
-    _f("status", _DICT_TYPE),
-    _f("locked", pa.bool_()),
-    _f("windows", pa.int16()),
-])
-"""One row per wheel and step."""
-
-EVENTS_SCHEMA = pa.schema([
-    _f("wheel_id", pa.int32()),
-    _f("step", pa.int32()),
-    _f("distance_km", pa.float64()),
-    _f("event", _DICT_TYPE),
-    _f("diameter_before_mm", pa.float64()),
-    _f("diameter_after_mm", pa.float64()),
-    _f("polygon_level_db", pa.float64()),
-    _f("reason", _DICT_TYPE),
-])
-"""One row per reprofiling or replacement."""
 
 REQUIRED_METADATA = ("fleetwear.config", "fleetwear.seed")
 
@@ -236,7 +185,7 @@ class LifecycleWriter:
 
     def __init__(self, path, schema: pa.Schema, metadata: dict | None = None, *, config=None,
                  compression: str = "zstd"):
-        from .. import __version__
+        from .._version import __version__
         self.path = Path(path)
         merged = dict(config.parquet_metadata()) if config is not None else {}
         merged.update(metadata or {})
@@ -270,12 +219,13 @@ class LifecycleWriter:
             raise
         return self
 
-    def write(self, columns: dict) -> None:
-        """Append one row group (all schema columns, equal lengths; see :func:`to_table`).
-        A call with zero rows writes nothing."""
+    def write(self, columns) -> None:
+        """Append one row group: a dict of all schema columns of equal lengths (see
+        :func:`to_table`) or a :class:`pyarrow.Table` of the schema. A call with zero rows
+        writes nothing."""
         if self._writer is None:
             raise RuntimeError("LifecycleWriter.write outside its `with` block")
-        table = to_table(columns, self.schema)
+        table = columns if isinstance(columns, pa.Table) else to_table(columns, self.schema)
         if table.num_rows == 0:
             return
         self._writer.write_table(table, row_group_size=table.num_rows)
@@ -389,6 +339,25 @@ def read_table(path, columns=None, schema: pa.Schema | None = None,
         except (pa.ArrowException, OSError) as exc:
             first = (str(exc).splitlines() or [type(exc).__name__])[0]
             raise _bad_file(f, f"a truncated or corrupt Parquet file ({first})", what) from None
-    if len(tables) == 1:
-        return tables[0]
-    return pa.concat_tables(tables, promote_options="default")
+    table = tables[0] if len(tables) == 1 else pa.concat_tables(tables, promote_options="default")
+    return full_dictionaries(table)
+
+
+def full_dictionaries(table: pa.Table) -> pa.Table:
+    """``table`` with each of its ``event``/``reason``/``status`` columns encoded against the
+    full dictionary of :mod:`fleetwear.io.schema` (a file's dictionary holds only the values it
+    met, none in a part without rows), so that tables read from disk equal those of a run
+    in memory, and pandas gets the same categories whatever the rows."""
+    import pyarrow.compute as pc
+    for name, values in _DICTIONARIES.items():
+        if name not in table.column_names:
+            continue
+        col = table[name]
+        if not pa.types.is_dictionary(col.type) or col.num_chunks == 1 and \
+                col.chunk(0).dictionary.to_pylist() == list(values):
+            continue
+        codes = pc.index_in(col.cast(pa.string()), value_set=pa.array(values, type=pa.string()))
+        arr = pa.DictionaryArray.from_arrays(codes.combine_chunks().cast(pa.int8()),
+                                             pa.array(values, type=pa.string()))
+        table = table.set_column(table.schema.get_field_index(name), table.schema.field(name), arr)
+    return table

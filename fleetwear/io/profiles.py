@@ -28,31 +28,10 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from .parquet import _f
-
-N_PROFILE_BINS = 512
-"""Samples per revolution K of :data:`PROFILES_SCHEMA`."""
+from .schema import N_PROFILE_BINS, PROFILES_SCHEMA, profiles_schema  # noqa: F401
 
 PROFILE_SCALAR_COLUMNS = ("wheel_id", "step", "distance_km", "diameter_mm")
 """Columns of a profiles table other than ``deviation_um``, in schema order."""
-
-
-def profiles_schema(n_bins: int = N_PROFILE_BINS) -> pa.Schema:
-    """Schema of a profiles table with ``n_bins`` samples per revolution (K >= 3)."""
-    k = int(n_bins)
-    if k < 3:
-        raise ValueError(f"profiles_schema: n_bins = {n_bins!r}, expected >= 3 samples per revolution")
-    return pa.schema([
-        _f("wheel_id", pa.int32()),
-        _f("step", pa.int32()),
-        _f("distance_km", pa.float64()),
-        _f("diameter_mm", pa.float64()),
-        _f("deviation_um", pa.list_(pa.float32(), k)),
-    ])
-
-
-PROFILES_SCHEMA = profiles_schema(N_PROFILE_BINS)
-"""One row per sampled wheel and step; ``deviation_um`` has K = 512 samples."""
 
 
 def read_profiles(path, wheel_ids=None):

@@ -1,7 +1,7 @@
 """What-if comparison of several runs (e.g. the shipped ``configs/crh3-*.toml``).
 
-:func:`compare_runs` reads each run directory's ``summary.json`` (or recomputes it from
-the Parquet files) and returns one table row per run, plus a self-contained HTML page with
+:func:`compare_runs` takes :class:`~fleetwear.fleet.result.FleetResult` objects (or reads run
+directories with :func:`~fleetwear.reporting.rundir.load_run`) and returns one table row per run, plus a self-contained HTML page with
 the table and one bar chart per metric (base64 PNG, inline CSS, no external links).
 """
 from __future__ import annotations
@@ -13,6 +13,7 @@ import pandas as pd
 
 from ..plots.fleet import plot_metric_bars
 from .html import CSS, _img, _ok, _table, esc, fmt
+from ..fleet.result import FleetResult
 from .rundir import DEFAULT_FIELD_FILE, load_run
 
 METRICS = (
@@ -53,13 +54,13 @@ def _labels(runs) -> list[str]:
     return [f"{i + 1}: {n}" for i, n in enumerate(names)]
 
 
-def _table_and_runs(run_dirs, field_file):
-    runs = [load_run(d, field_file=field_file) for d in run_dirs]
+def _table_and_runs(runs, field_file):
+    runs = [r if isinstance(r, FleetResult) else load_run(r, field_file=field_file) for r in runs]
     if not runs:
-        raise ValueError("compare_runs: no run directories given")
+        raise ValueError("compare_runs: no runs given")
     rows = []
     for label, r in zip(_labels(runs), runs):
-        s = r.summary
+        s = r.summary.to_dict()
         row = {"run": label, "config_name": s.get("config_name"), "growth_model": s.get("growth_model"),
                "wheels": s.get("wheels"), "horizon_km": s.get("horizon_km")}
         for col, _, _, path in METRICS:
@@ -71,8 +72,8 @@ def _table_and_runs(run_dirs, field_file):
     return pd.DataFrame(rows, columns=list(COLUMNS)), runs
 
 
-def compare_runs(run_dirs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame, str]:
-    """Compare run directories.
+def compare_runs(runs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame, str]:
+    """Compare runs: :class:`~fleetwear.fleet.result.FleetResult` objects or run directories.
 
     Returns
     -------
@@ -85,7 +86,7 @@ def compare_runs(run_dirs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame,
     html_text : str
         A self-contained HTML page: the table and one bar chart per metric.
     """
-    table, runs = _table_and_runs(run_dirs, field_file)
+    table, runs = _table_and_runs(runs, field_file)
     head = ["run", "config", "wheels", "horizon [km]"] + [f"{lab} [{u}]" for _, lab, u, _ in METRICS] + ["field check"]
     rows = []
     for _, r in table.iterrows():
@@ -113,9 +114,11 @@ def compare_runs(run_dirs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame,
     return table, "\n".join(parts)
 
 
-def write_comparison(run_dirs, out_path, field_file=DEFAULT_FIELD_FILE) -> Path:
-    """Write :func:`compare_runs`' HTML page to ``out_path``; returns the path."""
+def write_comparison(runs, out_path, field_file=DEFAULT_FIELD_FILE) -> Path:
+    """Write :func:`compare_runs`' HTML page to ``out_path`` (to a temporary name, then
+    renamed); returns the path."""
+    from ..io.atomic import atomic_replace
     out = Path(out_path)
-    _, text = compare_runs(run_dirs, field_file=field_file)
-    out.write_text(text, encoding="utf-8")
+    _, text = compare_runs(runs, field_file=field_file)
+    atomic_replace(out, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     return out

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import CITATION
+from .._version import CITATION
 from ..plots import fleet as fleet_plots
-from .rundir import DEFAULT_FIELD_FILE, RunData, load_run
+from ..fleet.result import FleetResult
+from .rundir import DEFAULT_FIELD_FILE, RunData, load_run, report_view
 
 REPORT_FILE = "report.html"
 
@@ -160,15 +161,21 @@ def report_figures(run: RunData) -> list[tuple[str, str, object]]:
     return figs
 
 
-def save_report_figures(run_dir, out_dir, field_file=DEFAULT_FIELD_FILE) -> list[Path]:
-    """Save the report's figures of ``run_dir`` as ``out_dir/<name>.png``."""
+def save_report_figures(run, out_dir, field_file=DEFAULT_FIELD_FILE) -> list[Path]:
+    """Save the report's figures of ``run`` (a :class:`~fleetwear.fleet.result.FleetResult`
+    or a run directory) as ``out_dir/<name>.png``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    run = load_run(run_dir, field_file=field_file)
+    view = report_view(_as_result(run), field_file=field_file)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return [fleet_plots.save_png(fig, out_dir / f"{name}.png")
-                for name, _, fig in report_figures(run)]
+                for name, _, fig in report_figures(view)]
+
+
+def _as_result(run, allow_incomplete: bool = False) -> FleetResult:
+    """A FleetResult as it is, or the one of a run directory."""
+    return run if isinstance(run, FleetResult) else load_run(run, allow_incomplete=allow_incomplete)
 
 
 def _summary_rows(s: dict) -> list:
@@ -230,7 +237,7 @@ def _band_table(by_band: dict) -> str:
 
 def render_report(run: RunData) -> str:
     """The report page of a loaded run as an HTML string."""
-    from .. import __version__
+    from .._version import __version__
     s, meta, cfg = run.summary, run.metadata, run.config
     name = s.get("config_name") or meta.get("fleetwear.config_name") or run.label
     parts = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
@@ -303,24 +310,29 @@ def render_report(run: RunData) -> str:
     return "\n".join(parts)
 
 
+def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE) -> Path:
+    """Write the self-contained report page of ``result`` to ``path`` (to a temporary name,
+    then renamed: a reader never sees half a page); returns the path.
+
+    ``field_file``: field cases drawn in figure (a) (default: Dong & Cao 2022, Table 1); the
+    field check table itself is the summary's.
+    """
+    from ..io.atomic import atomic_replace
+    path = Path(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        text = render_report(report_view(result, field_file=field_file))
+    atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    return path
+
+
 def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None, *,
                  allow_incomplete: bool = False) -> Path:
-    """Write the self-contained report of a run directory; returns its path.
+    """Write the report of a run directory (default ``run_dir/report.html``); returns its path.
 
-    Parameters
-    ----------
-    run_dir : str or Path
-        A run directory (``lifecycle.parquet`` required; see :mod:`fleetwear.report.rundir`).
-    field_file : str or Path or None
-        Field cases drawn in figure (a) (default: Dong & Cao 2022, Table 1); the field check
-        table itself comes from ``summary.json`` when there is one.
-    out_path : str or Path, optional
-        Where to write; default ``run_dir/report.html``.
-    allow_incomplete : bool
-        Also for a run still marked incomplete (``fleetwear run`` itself, before it marks
-        the run complete); otherwise such a run is refused.
+    ``allow_incomplete``: also for a run still marked incomplete; otherwise such a run is
+    refused. See :func:`write_report`.
     """
-    run = load_run(run_dir, field_file=field_file, allow_incomplete=allow_incomplete)
+    result = load_run(run_dir, allow_incomplete=allow_incomplete)
     out = Path(out_path) if out_path is not None else Path(run_dir) / REPORT_FILE
-    out.write_text(render_report(run), encoding="utf-8")
-    return out
+    return write_report(result, out, field_file=field_file)

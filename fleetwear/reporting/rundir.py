@@ -1,8 +1,10 @@
 """Read a run directory (written by ``fleetwear run CONFIG --out DIR``).
 
-Files: ``lifecycle.parquet`` (required), ``events.parquet``, ``profiles.parquet`` and
-``summary.json`` (each optional here: a missing events file means no events, a missing
-summary is recomputed with :func:`fleetwear.fleet.summary.summarise`). The tables are
+:func:`load_run` returns the :class:`~fleetwear.fleet.result.FleetResult` of the run, the
+object :func:`fleetwear.run` returned. Files: ``lifecycle.parquet`` (required),
+``events.parquet``, ``profiles.parquet``, ``wheels.parquet`` and ``summary.json`` (each
+optional here: a missing events file means no events, a missing summary is recomputed with
+:func:`fleetwear.fleet.summary.summarise`). The tables are
 partitioned datasets (``lifecycle.parquet/shard=K/part-S.parquet``) as ``fleetwear run``
 writes them, or single Parquet files; both read the same
 (:func:`fleetwear.io.parquet.read_table`). ``run.json`` says whether the run is complete;
@@ -20,16 +22,15 @@ import numpy as np
 import pandas as pd
 
 from ..errors import UserInputError
-from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, read_metadata, read_table
-from ..io.profiles import read_profiles
+from ..fleet.result import FleetResult, FleetSummary
+from ..fleet.simulate import WHEELS_FILE
+from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
+from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, full_dictionaries, read_metadata, read_table
 
 LIFECYCLE_FILE = "lifecycle.parquet"
 EVENTS_FILE = "events.parquet"
 PROFILES_FILE = "profiles.parquet"
 SUMMARY_FILE = "summary.json"
-
-DEFAULT_FIELD_FILE = Path(__file__).resolve().parents[2] / "data" / "field" / "dong_cao_2022_table1.csv"
-"""Table 1 of Dong & Cao (2022) in a source checkout (may not exist in an installed package)."""
 
 REPORT_LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_km", "distance_since_reprofile_km",
                             "diameter_mm", "speed_kmh", "self_excited", "frequency_hz",
@@ -39,7 +40,8 @@ REPORT_LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_km", "distance_since_r
 
 @dataclass
 class RunData:
-    """What a report needs from one run directory."""
+    """What a report draws from one run (:func:`report_view` of a
+    :class:`~fleetwear.fleet.result.FleetResult`)."""
 
     path: Path
     metadata: dict
@@ -59,16 +61,25 @@ class RunData:
 
 
 def config_from_metadata(metadata: dict):
-    """The run's :class:`~fleetwear.fleet.FleetConfig`: the stored TOML text with the stored
-    CLI overrides (``fleetwear.overrides``) applied."""
-    from ..fleet.config import parse_config
+    """The run's :class:`~fleetwear.fleet.FleetConfig`, overrides applied.
+
+    From ``fleetwear.config_resolved`` (:meth:`FleetConfig.to_toml_dict`: every key and the
+    preset's parameters written out, so no preset file is needed) where the run has it, with
+    the stored TOML text kept as the config's text; for older runs, the stored TOML text with
+    the stored CLI overrides (``fleetwear.overrides``) applied."""
+    import dataclasses
+
+    from ..fleet import config_from_dict, parse_config
+    from ..fleet.defaults import OVERRIDE_KEYS
     text = metadata.get("fleetwear.config", "")
-    cfg = parse_config(text, name=metadata.get("fleetwear.config_name", "fleet"),
-                       source="fleetwear.config metadata")
+    name = metadata.get("fleetwear.config_name", "fleet")
+    if metadata.get("fleetwear.config_resolved"):
+        cfg = config_from_dict(json.loads(metadata["fleetwear.config_resolved"]), name=name,
+                               source="fleetwear.config_resolved metadata")
+        return dataclasses.replace(cfg, toml_text=text)
+    cfg = parse_config(text, name=name, source="fleetwear.config metadata")
     ov = json.loads(metadata.get("fleetwear.overrides") or "{}")
-    keys = {"fleet.wheels": "wheels", "run.horizon_km": "horizon_km", "run.seed": "seed",
-            "run.threads": "threads", "run.shard_wheels": "shard_wheels"}
-    kwargs = {keys[k]: v for k, v in ov.items() if k in keys}
+    kwargs = {k.split(".", 1)[1]: v for k, v in ov.items() if k in OVERRIDE_KEYS}
     return cfg.with_overrides(**kwargs) if kwargs else cfg
 
 
@@ -78,9 +89,9 @@ _REQUIRED = {"lifecycle": ("a fleetwear lifecycle table",
 """What each table must hold (``status`` is optional: runs before it have none)."""
 
 
-def _read_parquet(path, columns=None, kind="lifecycle"):
+def _read_table(path, columns=None, kind="lifecycle"):
     what, schema = _REQUIRED[kind]
-    return read_table(path, columns=columns, schema=schema, what=what).to_pandas()
+    return read_table(path, columns=columns, schema=schema, what=what).replace_schema_metadata(None)
 
 
 def check_run_dir(path, where: str = "DIR", allow_incomplete: bool = False) -> Path:
@@ -99,18 +110,33 @@ def check_run_dir(path, where: str = "DIR", allow_incomplete: bool = False) -> P
     return d
 
 
-def load_run(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool = False) -> RunData:
-    """Read a run directory (see the module docstring).
+def _read_wheels(run_dir: Path, notes: list):
+    import pyarrow.parquet as pq
+    path = run_dir / WHEELS_FILE
+    if not path.is_file():
+        notes.append(f"no {WHEELS_FILE} (a run from before it): life in years from E[operation.daily_km]")
+        return None
+    try:
+        return pq.read_table(path).replace_schema_metadata(None)
+    except Exception as exc:  # a damaged side table must not hide the run
+        notes.append(f"{WHEELS_FILE} unreadable ({exc}): no sampled fleet")
+        return None
 
-    ``field_file`` is the CSV of field cases for the report's field check and figure
+
+def load_run(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool = False) -> FleetResult:
+    """Read a run directory into the :class:`~fleetwear.fleet.result.FleetResult` that
+    :func:`fleetwear.run` returned for it (see the module docstring).
+
+    ``field_file`` is the CSV of field cases for recomputing a missing ``summary.json``
     (:func:`fleetwear.io.field.read_field_cases`); None or a missing file: no field cases.
     """
     from ..fleet.summary import read_summary, summarise
     from ..io.field import read_field_cases
+    from ..io.schema import PROFILES_SCHEMA
     run_dir = check_run_dir(run_dir, "run directory", allow_incomplete=allow_incomplete)
     lc_path = run_dir / LIFECYCLE_FILE
     notes = []
-    lifecycle = _read_parquet(lc_path, REPORT_LIFECYCLE_COLUMNS)   # checks every part first
+    tables = {"lifecycle": _read_table(lc_path)}        # checks every part first
     meta = read_metadata(lc_path)
     try:
         cfg, cfg_err = config_from_metadata(meta), None
@@ -118,28 +144,54 @@ def load_run(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool =
         cfg, cfg_err = None, str(exc)
         notes.append(f"the stored config does not parse any more: {exc}")
     ev_path = run_dir / EVENTS_FILE
-    events = (_read_parquet(ev_path, kind="events") if ev_path.exists()
-              else pd.DataFrame({"wheel_id": [], "step": [], "distance_km": [], "event": []}))
-    if not ev_path.exists():
+    if ev_path.exists():
+        tables["events"] = _read_table(ev_path, kind="events")
+    else:
+        tables["events"] = full_dictionaries(EVENTS_SCHEMA.empty_table())
         notes.append(f"no {EVENTS_FILE}: no events shown")
     pr_path = run_dir / PROFILES_FILE
-    profiles, dev = read_profiles(pr_path) if pr_path.exists() else (None, None)
-    if profiles is None:
+    if pr_path.exists():
+        tables["profiles"] = read_table(pr_path, schema=PROFILES_SCHEMA.remove(
+            PROFILES_SCHEMA.get_field_index("deviation_um")), what="a fleetwear profiles table"
+        ).replace_schema_metadata(None)
+    else:
         notes.append(f"no {PROFILES_FILE}: no typical-wheel figure")
-    field_cases = None
-    if field_file is not None and Path(field_file).is_file():
-        field_cases = read_field_cases(field_file)
+    wheels = _read_wheels(run_dir, notes)
+    if wheels is not None:
+        tables["wheels"] = wheels
     sm_path = run_dir / SUMMARY_FILE
     if sm_path.is_file():
         summary = read_summary(sm_path)
     elif cfg is not None:
+        field_cases = None
+        if field_file is not None and Path(field_file).is_file():
+            field_cases = read_field_cases(field_file)
+        daily = None if wheels is None else wheels.to_pandas().set_index("wheel_id")["daily_km"]
+        lc = tables["lifecycle"].drop_columns(["order_levels_db"]).to_pandas()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            summary = summarise(lifecycle, events, cfg, field_cases)
+            summary = summarise(lc, tables["events"].to_pandas(), cfg, field_cases, daily_km=daily)
         notes.append(f"no {SUMMARY_FILE}: summary recomputed from the Parquet files")
     else:
         summary = {}
         notes.append(f"no {SUMMARY_FILE} and no parsable config: no summary")
-    return RunData(path=run_dir, metadata=meta, config=cfg, config_error=cfg_err,
-                   lifecycle=lifecycle, events=events, profiles=profiles, deviation_um=dev,
-                   summary=summary, field_cases=field_cases, notes=notes)
+    info = {k: summary[k] for k in ("threads", "steps", "shards", "shard_wheels", "shard_steps_run")
+            if k in summary}
+    return FleetResult(config=cfg, tables=tables, summary=FleetSummary(summary), run_dir=run_dir.absolute(),
+                       metadata=meta, info=info, notes=notes, config_error=cfg_err)
+
+
+def report_view(result: FleetResult, field_file=DEFAULT_FIELD_FILE) -> RunData:
+    """What a report draws from ``result``: the report's columns of the tables as pandas,
+    and the field cases of ``field_file`` (figure (a); None or a missing file: none)."""
+    from ..io.field import read_field_cases
+    field_cases = None
+    if field_file is not None and Path(field_file).is_file():
+        field_cases = read_field_cases(field_file)
+    lc = result.tables["lifecycle"]
+    cols = [c for c in REPORT_LIFECYCLE_COLUMNS if c in lc.column_names]
+    path = Path(result.run_dir) if result.run_dir is not None else Path(result.label)
+    return RunData(path=path, metadata=result.metadata, config=result.config,
+                   config_error=result.config_error, lifecycle=lc.select(cols).to_pandas(),
+                   events=result.events, profiles=result.profiles, deviation_um=result.deviation_um,
+                   summary=result.summary.to_dict(), field_cases=field_cases, notes=list(result.notes))

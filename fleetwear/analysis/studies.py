@@ -1,0 +1,305 @@
+"""The single-wheel studies of the public API, each a function returning a result object.
+
+:func:`stability`, :func:`hopf`, :func:`simulate`, :func:`evolve` and :func:`validate` check
+their inputs (one-line :class:`~fleetwear.errors.UserInputError`), run the analysis and
+return a :class:`StudyResult`: its entries are attributes (``r.frequency_hz``) and
+:meth:`StudyResult.to_dict` gives the JSON-ready dict that ``fleetwear <study> --json``
+prints, key for key.
+
+Inputs are in the units of their names: speeds [km/h], loads [kN], diameters [mm],
+distances [km]; ``preset`` is a preset name, a preset TOML path or a
+:class:`~fleetwear.presets.WheelRailParameters`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .._record import Record
+from ..errors import UserInputError, require_nonnegative, require_positive
+from ..io.field import DIAMETER_RANGE_MM
+from ..physics import polygon
+from ..physics import stability as linear
+from ..physics.wheel import KMH
+from ..presets import DEFAULT_PRESET, WheelRailParameters, load_preset
+
+DOMINANT_BAND = (10, 40)
+"""Orders searched for a wheel's dominant polygon order."""
+
+DEFAULT_BETA = 1.6
+"""Speed ratio β held fixed by :func:`hopf` when the speed is not the varied parameter [-]."""
+
+FIELD_FREQUENCY_TOLERANCE = 0.01
+"""Relative tolerance of :func:`validate`'s frequency check, where a case has a measured f1 [-]."""
+
+
+class StudyResult(Record):
+    """The result of a study: a read-only mapping with attribute access and ``to_dict()``."""
+
+
+class StabilityResult(StudyResult):
+    """:func:`stability`: ``stable``, ``growth_rate_per_s``, ``frequency_hz``, ``eigenvalues``, ..."""
+
+
+class HopfResult(StudyResult):
+    """:func:`hopf`: ``critical_values`` and ``points`` (value, direction, frequency_hz)."""
+
+
+class SimulateResult(StudyResult):
+    """:func:`simulate`: the limit cycle of one window and the polygon grown by :func:`evolve`."""
+
+
+class EvolveResult(StudyResult):
+    """:func:`evolve`: the polygon through mileage (``history``) and where it ends."""
+
+
+class ValidateResult(StudyResult):
+    """:func:`validate`: the predicted order and f1 of each field case, and ``all_ok``."""
+
+
+def preset_params(preset, wear_law: str | None = None) -> WheelRailParameters:
+    """The parameters of ``preset`` (a name, a TOML path or parameters), with ``wear_law``
+    in place of the preset's own where given."""
+    params = preset if isinstance(preset, WheelRailParameters) else load_preset(preset)
+    return params.replace(wear_law=wear_law) if wear_law else params
+
+
+def checked_load_n(params, load_kn):
+    """Wheel load [N] from ``load_kn`` [kN] (> 0), or the preset's default."""
+    return params.wheel_load_n_default if load_kn is None else require_positive("--load-kn", load_kn) * 1e3
+
+
+def checked_damping(params, damping_ratio):
+    """Modal damping ratio ξ in [0, 1), or the preset's default [-]."""
+    if damping_ratio is None:
+        return params.damping_ratio_default
+    xi = require_nonnegative("--damping-ratio", damping_ratio)
+    if xi >= 1:
+        raise UserInputError("--damping-ratio", xi, "a damping ratio in [0, 1)")
+    return xi
+
+
+def _diameter_m(diameter_mm):
+    if diameter_mm is None:
+        return None
+    d_mm = require_positive("--diameter-mm", diameter_mm)
+    lo, hi = DIAMETER_RANGE_MM
+    if not lo <= d_mm <= hi:
+        raise UserInputError("--diameter-mm", d_mm, f"a wheel diameter in {lo:g}-{hi:g} mm")
+    return d_mm / 1e3
+
+
+def _wheel_inputs(params, speed_kmh, diameter_mm, load_kn, damping_ratio, kd, nd):
+    """One wheel's operating point, checked: ``(speed_kmh, load_n, damping_ratio, kd, nd,
+    diameter_m)``, None where the preset's default applies."""
+    speed_kmh = require_positive("--speed-kmh", speed_kmh)
+    load_n = None if load_kn is None else checked_load_n(params, load_kn)
+    xi = None if damping_ratio is None else checked_damping(params, damping_ratio)
+    kd = None if kd is None else require_nonnegative("--kd", kd)
+    if kd is not None and kd >= 1:
+        raise UserInputError("--kd", kd, "a dynamic load coefficient in [0, 1)")
+    nd = None if nd is None else require_nonnegative("--nd", nd)
+    return speed_kmh, load_n, xi, kd, nd, _diameter_m(diameter_mm)
+
+
+def stability(preset=DEFAULT_PRESET, speed_kmh=None, *, beta=None, load_kn=None,
+              damping_ratio=None) -> StabilityResult:
+    """Linear stability of steady sliding at one operating point (eqs. 16-20, Routh-Hurwitz)."""
+    params = preset_params(preset)
+    if speed_kmh is not None:
+        speed_kmh = require_positive("--speed-kmh", speed_kmh)
+    elif beta is not None:
+        speed_kmh = float(params.speed_kmh_from_beta(require_positive("--beta", beta)))
+    else:
+        raise UserInputError("--speed-kmh/--beta", None, "one of them (the operating speed)")
+    load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
+    r = linear.analyse(params, speed_kmh * KMH, load_n, xi)
+    return StabilityResult({
+        "preset": params.name, "speed_kmh": speed_kmh,
+        "beta": float(params.beta_from_speed_kmh(speed_kmh)), "load_kn": load_n / 1e3,
+        "damping_ratio": xi, "stable": r.stable, "growth_rate_per_s": r.growth_rate_per_s,
+        "frequency_hz": r.frequency_hz,
+        "eigenvalues": [[float(e.real), float(e.imag)] for e in r.eigenvalues],
+        "routh_hurwitz": {"a1": r.coefficients[0], "a2": r.coefficients[1],
+                          "a3": r.coefficients[2], "a1a2_minus_a3": r.hurwitz}})
+
+
+_HOPF_UNIT = {"beta": (1.0, "β"), "load": (1e3, "kN"), "damping": (1.0, "ξ")}
+
+
+def hopf(preset=DEFAULT_PRESET, vary: str = "beta", *, beta=None, load_kn=None, damping_ratio=None,
+         lo=None, hi=None) -> HopfResult:
+    """Hopf points along ``vary`` (``"beta"``, ``"load"`` [kN] or ``"damping"``) with the
+    others fixed, and the linear frequency at each (linear analysis)."""
+    if vary not in _HOPF_UNIT:
+        raise UserInputError("--vary", vary, f"one of {', '.join(_HOPF_UNIT)}")
+    params = preset_params(preset)
+    beta = DEFAULT_BETA if beta is None else require_positive("--beta", beta)
+    load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
+    scale, unit = _HOPF_UNIT[vary]
+    rng = None
+    if lo is not None or hi is not None:
+        lo = require_nonnegative("--from", lo if lo is not None else 0.0)
+        hi = require_positive("--to", hi if hi is not None else 0.0)
+        if hi <= lo:
+            raise UserInputError("--to", hi, f"a value above --from ({lo:g})")
+        rng = (lo * scale, hi * scale)
+    pts = linear.hopf_points(params, vary, beta=beta, load_n=load_n, damping_ratio=xi, value_range=rng)
+    at = {"beta": beta, "load": load_n, "damping": xi}
+    freqs = []
+    for p in pts:
+        point = {**at, vary: p["value"]}
+        freqs.append(float(linear.growth_rate(params, params.speed_kmh_from_beta(point["beta"]) * KMH,
+                                              point["load"], point["damping"])[1]))
+    vals = [p["value"] / scale for p in pts]
+    fixed = {k: v for k, v in (("beta", beta), ("load_kn", load_n / 1e3), ("damping_ratio", xi))
+             if not k.startswith(vary)}
+    return HopfResult({"preset": params.name, "vary": vary, "unit": unit, "fixed": fixed,
+                       "critical_values": vals,
+                       "points": [{"value": v, "direction": p["direction"], "frequency_hz": f}
+                                  for v, p, f in zip(vals, pts, freqs)]})
+
+
+def simulate(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, load_kn=None,
+             damping_ratio=None, kd=None, nd=None, revolutions=40.0, distance_km=10000.0,
+             step_km=10000.0, plot_prefix=None, options=None) -> SimulateResult:
+    """One wheel: the limit cycle of a ``revolutions`` window (frequency, amplitude, f1/f2) and
+    the polygon after ``distance_km`` as :func:`evolve` grows it (the same defaults).
+
+    ``plot_prefix``: also write PREFIX_time.png, PREFIX_spectrum.png, PREFIX_polar.png and
+    the histories and spectrum as Parquet (``options``: recorded in their metadata).
+    """
+    from pathlib import Path
+
+    from .single import force_spectrum
+    from .single import simulate as simulate_window
+    params = preset_params(preset)
+    speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
+                                                       damping_ratio, kd, nd)
+    revs = require_positive("--revolutions", revolutions)
+    if revs < 4:
+        raise UserInputError("--revolutions", revs, "at least 4 revolutions")
+    distance_km = require_positive("--distance-km", distance_km)
+    step_km = require_positive("--step-km", step_km)
+    if plot_prefix and not Path(plot_prefix).parent.exists():
+        raise UserInputError("--plot-prefix", plot_prefix, "a prefix in an existing directory")
+    run = simulate_window(params, speed_kmh, load_n=load_n, damping_ratio=xi, kd=kd, nd=nd,
+                          diameter_m=d_m, revolutions=revs, angle_bins=512)
+    b = run.batch
+    out = {"preset": params.name, "speed_kmh": speed_kmh, "load_kn": float(b.load_n[0]) / 1e3,
+           "damping_ratio": float(b.damping_ratio[0]), "diameter_mm": float(b.diameter_m[0]) * 1e3,
+           "kd": float(b.dynamic_load_coefficient[0]), "nd": float(b.dynamic_load_ratio[0]),
+           "revolutions": revs, "self_excited": bool(run.self_excited[0]),
+           "frequency_hz": float(run.frequency_hz[0]), "amplitude_m": float(run.amplitude_m[0]),
+           "rotation_hz": float(run.rotation_hz[0]),
+           "frequency_over_rotation": float(run.polygon_order_exact[0])}
+    grown = evolve(params, speed_kmh, diameter_mm=diameter_mm, distance_km=distance_km, step_km=step_km,
+                   load_kn=load_kn, damping_ratio=damping_ratio, kd=kd, nd=nd, _keep_profile=True)
+    out.update({"distance_km": distance_km, "growth_model": grown["growth_model"],
+                "polygon_order": grown["dominant_order"],
+                "polygon_amplitude_um": grown["polygon_amplitude_um"],
+                "polygon_level_db": grown["polygon_level_db"]})
+    if plot_prefix:
+        out.update(_simulate_files(plot_prefix, run, params, speed_kmh, distance_km, out,
+                                   grown.profile_m, force_spectrum, options or {}))
+    return SimulateResult(out)
+
+
+def _simulate_files(prefix, run, params, speed_kmh, distance_km, out, profile_m, force_spectrum, options):
+    from ..io.analysis import write_histories, write_spectra
+    from ..plots.dynamics import plot_force_spectrum, plot_time_and_phase
+    from ..plots.polar import plot_polar_profile_file
+    plot_time_and_phase(run, 0, f"{prefix}_time.png")
+    f, a = force_spectrum(run)
+    marks = [(run.frequency_hz[0], f"f1 = {run.frequency_hz[0]:.2f} Hz")]
+    if run.batch.dynamic_load_coefficient[0] > 0:
+        fnd = run.batch.dynamic_load_ratio[0] * run.rotation_hz[0]
+        marks.append((fnd, f"nd·f2 = {fnd:.1f} Hz"))
+    plot_force_spectrum(f, a, [f"{speed_kmh:g} km/h"], f"{prefix}_spectrum.png", marks=marks)
+    write_histories(f"{prefix}_history.parquet", run, params, options)
+    write_spectra(f"{prefix}_spectrum.parquet", f, a, [f"{speed_kmh:g} km/h"], params, options)
+    plot_polar_profile_file(profile_m, out["diameter_mm"] / 1e3, f"{prefix}_polar.png",
+                            title=f"{speed_kmh:g} km/h after {distance_km:,.0f} km: order "
+                                  f"{out['polygon_order']}, {out['polygon_level_db']:.1f} dB")
+    return {"plots": [f"{prefix}_time.png", f"{prefix}_spectrum.png", f"{prefix}_polar.png"],
+            "data": [f"{prefix}_history.parquet", f"{prefix}_spectrum.parquet"]}
+
+
+class _Grown(EvolveResult):
+    __slots__ = ("profile_m",)
+
+
+def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance_km=100000.0,
+           step_km=10000.0, load_kn=None, damping_ratio=None, kd=None, nd=None, growth_model=None,
+           wear_law=None, revolutions=None, spinup_s=None, kick_m=None, theta0_deg=0.0,
+           roughness_um=1.0, seed=0, feedback=True, _keep_profile=False) -> EvolveResult:
+    """One wheel through ``distance_km``: its polygon grown by the wear-dynamics loop
+    (:func:`fleetwear.analysis.polygon_growth.evolve`); ``None`` leaves a numerical option at
+    :class:`~fleetwear.analysis.growth.GrowthNumerics`' default."""
+    from .growth import GrowthNumerics
+    from .polygon_growth import evolve as grow
+    from .wear_window import DEFAULT_GROWTH_MODEL
+    params = preset_params(preset, wear_law)
+    speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
+                                                       damping_ratio, kd, nd)
+    distance_km = require_positive("--distance-km", distance_km)
+    step_km = require_positive("--step-km", step_km)
+    numerics = {k: require_positive(opt, v) for k, opt, v in
+                (("revolutions", "--revolutions", revolutions), ("spinup_s", "--spinup-s", spinup_s),
+                 ("kick_m", "--kick-m", kick_m)) if v is not None}
+    rough = require_nonnegative("--roughness-um", roughness_um)
+    if int(seed) != seed or seed < 0:
+        raise UserInputError("--seed", seed, "an integer >= 0")
+    hist = grow(params, speed_kmh, diameter_m=d_m, distance_km=distance_km, step_km=step_km, load_n=load_n,
+                damping_ratio=xi, kd=kd, nd=nd, growth_model=growth_model or DEFAULT_GROWTH_MODEL,
+                numerics=GrowthNumerics(**numerics), origin_rad=np.radians(theta0_deg), seed=int(seed),
+                roughness_um=rough, feedback=feedback)
+    order, amp = hist.dominant(DOMINANT_BAND)
+    spectrum = hist.order_amplitude_m[-1, 0]
+    top = np.argsort(spectrum[1:])[::-1][:5] + 1
+    out = {"preset": params.name, "growth_model": hist.growth_model, "wear_law": params.wear_law,
+           "speed_kmh": speed_kmh,
+           "diameter_mm": float(hist.diameter_m[0, 0] * 1e3 if d_m is None else d_m * 1e3),
+           "distance_km": distance_km, "dominant_order": int(order[0]),
+           "polygon_amplitude_um": float(amp[0] * 1e6), "polygon_level_db": float(polygon.order_level_db(amp[0])),
+           "largest_orders": [{"order": int(m), "amplitude_um": float(spectrum[m] * 1e6)} for m in top],
+           "windows": int(hist.windows.sum()), "history": hist.history(0)}
+    if hist.growth_model == "coherent-bound":
+        out["note"] = "an upper bound: every revolution's wear taken to land in antiphase with the profile"
+    if not _keep_profile:
+        return EvolveResult(out)
+    r = _Grown(out)
+    object.__setattr__(r, "profile_m", hist.profiles.radius_m[0])
+    return r
+
+
+def validate(preset=DEFAULT_PRESET, field=None, *, revolutions=20.0, distance_km=50000.0,
+             growth_model=None, wear_law=None) -> ValidateResult:
+    """Grow each field case's polygon (:func:`evolve`, all cases at once) and compare its
+    dominant order with the case's range and, where the case has one, f1 with the measured
+    frequency (within :data:`FIELD_FREQUENCY_TOLERANCE`). ``field``: a field CSV
+    (:func:`fleetwear.io.field.read_field_cases`; default: Dong & Cao 2022, Table 1)."""
+    from ..io.field import DEFAULT_FIELD_FILE, read_field_cases
+    from .growth import GrowthNumerics
+    from .polygon_growth import evolve as grow
+    from .wear_window import DEFAULT_GROWTH_MODEL
+    params = preset_params(preset, wear_law)
+    field_file = str(DEFAULT_FIELD_FILE) if field is None else str(field)
+    cases = read_field_cases(field_file)
+    revs = require_positive("--revolutions", revolutions)
+    dist = require_positive("--distance-km", distance_km)
+    hist = grow(params, cases["speed_kmh"].to_numpy(float), diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
+                distance_km=dist, step_km=min(dist, 10000.0), growth_model=growth_model or DEFAULT_GROWTH_MODEL,
+                numerics=GrowthNumerics(revolutions=revs))
+    order, _ = hist.dominant(DOMINANT_BAND)
+    rows = []
+    for i, c in enumerate(cases.itertuples(index=False)):
+        f = float(hist.frequency_hz[-1, i])
+        ok = bool(c.order_low <= order[i] <= c.order_high)
+        if np.isfinite(c.frequency_hz):
+            ok = ok and abs(f / c.frequency_hz - 1) <= FIELD_FREQUENCY_TOLERANCE
+        rows.append({"case": c.case, "predicted_order": int(order[i]), "predicted_frequency_hz": f,
+                     "order_low": int(c.order_low), "order_high": int(c.order_high),
+                     "measured_frequency_hz": None if not np.isfinite(c.frequency_hz) else float(c.frequency_hz),
+                     "self_excited": bool(hist.self_excited[-1, i]), "ok": ok})
+    return ValidateResult({"preset": params.name, "field": field_file, "growth_model": hist.growth_model,
+                           "distance_km": dist, "cases": rows, "all_ok": all(r["ok"] for r in rows)})

@@ -1,0 +1,197 @@
+"""What a fleet run gives back: :class:`FleetResult` (the tables, the sampled fleet, the
+summary and the config) and its :class:`FleetSummary`.
+
+:func:`fleetwear.run` returns one, and :func:`fleetwear.load_run` reads the same object back
+from a run directory, so a notebook, the CLI and the report all work on one thing::
+
+    result = fleetwear.run(config)
+    result.lifecycle            # pandas.DataFrame, one row per wheel and step
+    result.summary.mean_wheel_life_years
+    result.summary.to_dict()    # what summary.json holds
+
+The tables are kept as :class:`pyarrow.Table` (:attr:`FleetResult.tables`, the schemas of
+:mod:`fleetwear.io.schema`); the ``lifecycle``, ``events``, ``profiles`` and ``fleet``
+properties convert them to pandas once and cache the frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from .._record import Record
+from .config import FleetConfig
+from .sampling import FleetSample
+
+
+class FleetSummary(Record):
+    """The fleet-level summary of a run (:func:`fleetwear.fleet.summary.summarise`).
+
+    Typed attributes for the headline numbers; the whole summary, nested entries included,
+    through the read-only mapping interface (``summary["field_check"]``) and
+    :meth:`to_dict` (a deep copy, what ``summary.json`` and ``fleetwear run --json`` hold).
+    """
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        keys = ("config_name", "wheels", "horizon_km", "reprofilings_per_wheel_per_million_km",
+                "mean_wheel_life_years", "share_self_excited")
+        return "FleetSummary(" + ", ".join(f"{k}={self._data.get(k)!r}" for k in keys) + ")"
+
+    @property
+    def config_name(self) -> str:
+        return self._data.get("config_name")
+
+    @property
+    def wheels(self) -> int:
+        """Wheel positions in the statistics (non-finite wheels left out)."""
+        return self._data.get("wheels")
+
+    @property
+    def horizon_km(self) -> float:
+        """Mileage simulated per wheel position [km]."""
+        return self._data.get("horizon_km")
+
+    @property
+    def reprofilings_per_million_km(self) -> float | None:
+        """Reprofilings per wheel position per 10⁶ km [1/10⁶ km]."""
+        return self._data.get("reprofilings_per_wheel_per_million_km")
+
+    @property
+    def replacements_per_million_km(self) -> float | None:
+        """Replacements per wheel position per 10⁶ km [1/10⁶ km]."""
+        return self._data.get("replacements_per_wheel_per_million_km")
+
+    @property
+    def mean_wheel_life_km(self) -> float | None:
+        return self._data.get("mean_wheel_life_km")
+
+    @property
+    def mean_wheel_life_years(self) -> float | None:
+        return self._data.get("mean_wheel_life_years")
+
+    @property
+    def share_self_excited(self) -> float | None:
+        """Share of the wheel-steps that are self-excited [-]."""
+        return self._data.get("share_self_excited")
+
+    @property
+    def polygon_level_db(self) -> dict:
+        """``mean``, ``p50`` and ``p95`` of the dominant order's level [dB re 1 µm]."""
+        return dict(self._data.get("polygon_level_db") or {})
+
+    @property
+    def field_check_ok(self) -> bool:
+        return bool((self._data.get("field_check") or {}).get("all_ok"))
+
+    @property
+    def wall_time_s(self) -> float | None:
+        return self._data.get("wall_time_s")
+
+
+def fleet_table(config: FleetConfig, sample: FleetSample) -> pa.Table:
+    """The sampled fleet as a table of :data:`fleetwear.io.schema.WHEELS_SCHEMA`."""
+    from ..io.schema import WHEELS_SCHEMA
+    names = np.array([r.name for r in config.operation.routes], dtype=object)
+    cols = {"wheel_id": sample.wheel_id, "trainset": sample.trainset, "car": sample.car,
+            "position": sample.position, "route": names[sample.route], "daily_km": sample.daily_km,
+            "diameter_mm": sample.diameter_mm, "load_kn": sample.load_n / 1e3,
+            "damping_ratio": sample.damping_ratio}
+    return pa.Table.from_arrays([pa.array(cols[f.name], type=f.type) for f in WHEELS_SCHEMA],
+                                schema=WHEELS_SCHEMA)
+
+
+def _pandas(table: pa.Table | None) -> pd.DataFrame | None:
+    return None if table is None else table.to_pandas()
+
+
+@dataclass
+class FleetResult:
+    """A fleet run: its tables, sampled fleet, summary and config.
+
+    Attributes
+    ----------
+    config : FleetConfig or None
+        The config the run was made with, CLI overrides applied (None only for a run
+        directory whose stored config no longer parses: see ``config_error``).
+    tables : dict of pyarrow.Table
+        ``lifecycle``, ``events``, ``profiles`` (:mod:`fleetwear.io.schema`) and ``wheels``
+        (the sampled fleet; absent in run directories from before ``wheels.parquet``).
+    summary : FleetSummary
+    run_dir : Path or None
+        Where the run was written (None: an in-memory run).
+    metadata : dict
+        Provenance, as in the Parquet file metadata (``fleetwear.config``, ...).
+    info : dict
+        How it ran: ``threads``, ``steps``, ``shards``, ``shard_wheels``, ``shard_steps_run``.
+    notes : list of str
+        What a reader should know (a table missing from an old run directory, ...).
+    config_error : str or None
+        Why the stored config could not be parsed, if it could not.
+    """
+
+    config: FleetConfig | None
+    tables: dict
+    summary: FleetSummary
+    run_dir: Path | None = None
+    metadata: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+    config_error: str | None = None
+
+    @property
+    def label(self) -> str:
+        """A short name: the run directory's name, else the config's."""
+        if self.run_dir is not None:
+            return Path(self.run_dir).name or str(self.run_dir)
+        return self.summary.get("config_name") or (self.config.name if self.config else "run")
+
+    @cached_property
+    def lifecycle(self) -> pd.DataFrame:
+        """One row per wheel and step (``order_levels_db``: arrays of orders 1-40)."""
+        return _pandas(self.tables["lifecycle"])
+
+    @cached_property
+    def events(self) -> pd.DataFrame:
+        """One row per reprofiling or replacement."""
+        return _pandas(self.tables["events"])
+
+    @cached_property
+    def profiles(self) -> pd.DataFrame | None:
+        """The sampled wheels' scalar profile columns, one row per wheel and step (the
+        deviations are :attr:`deviation_um`); None when the run kept none."""
+        t = self.tables.get("profiles")
+        return None if t is None else _pandas(t.drop_columns(["deviation_um"]))
+
+    @cached_property
+    def deviation_um(self) -> np.ndarray | None:
+        """(rows of :attr:`profiles`, K) radius deviation r(θ_k) − r̄ [µm], θ_k = 2π k / K."""
+        t = self.tables.get("profiles")
+        if t is None:
+            return None
+        col = t["deviation_um"].combine_chunks()
+        k = col.type.list_size
+        dev = col.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
+        return dev.reshape(len(t), k) if len(t) else np.zeros((0, k), dtype=np.float32)
+
+    @cached_property
+    def fleet(self) -> pd.DataFrame | None:
+        """The sampled wheels (``wheels.parquet``): one row per wheel position."""
+        return _pandas(self.tables.get("wheels"))
+
+    def daily_km(self) -> pd.Series | None:
+        """Daily km of each wheel position, indexed by ``wheel_id`` [km/day]."""
+        fl = self.fleet
+        return None if fl is None else fl.set_index("wheel_id")["daily_km"]
+
+    def to_dict(self) -> dict:
+        """The summary with where and how the run was made (``fleetwear run --json``)."""
+        d = self.summary.to_dict()
+        if self.run_dir is not None:
+            d["run_dir"] = str(self.run_dir)
+        return d
