@@ -281,31 +281,22 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             ri = 0
             fc = 0
             # three runs: no tracking, then min/max of x over the third and the last quarter
-            rc, ri, fc = _block_steps(0, i_half, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, PR, PS, RV, WC, WS,
-                                          hist, bins, prof,
+            # (unrolled at compile time: one call site, the same code as three)
+            for ph in ti.static(range(3)):
+                if ti.static(ph == 2):
+                    for l in range(lanes):
+                        ext[0, base + l] = LO[l]
+                        ext[1, base + l] = HI[l]
+                if ti.static(ph > 0):
+                    for l in range(lanes):
+                        LO[l] = X[l]
+                        HI[l] = X[l]
+                rc, ri, fc = _block_steps((0, i_half, i_q3)[ph], (i_half, i_q3, n_steps)[ph],
+                                          X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, PR, PS,
+                                          RV, WC, WS, hist, bins, prof,
                                           base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
                                           szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
-                                          prof_scale, kp, wcr, wsr, False, dyn, angle, use_prof, taper, work,
-                                          rec, lanes, group)
-            for l in range(lanes):
-                LO[l] = X[l]
-                HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_half, i_q3, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, PR, PS, RV, WC, WS,
-                                          hist, bins, prof,
-                                          base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
-                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
-                                          prof_scale, kp, wcr, wsr, True, dyn, angle, use_prof, taper, work,
-                                          rec, lanes, group)
-            for l in range(lanes):
-                ext[0, base + l] = LO[l]
-                ext[1, base + l] = HI[l]
-                LO[l] = X[l]
-                HI[l] = X[l]
-            rc, ri, fc = _block_steps(i_q3, n_steps, X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, PR, PS, RV, WC, WS,
-                                          hist, bins, prof,
-                                          base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
-                                          szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
-                                          prof_scale, kp, wcr, wsr, True, dyn, angle, use_prof, taper, work,
+                                          prof_scale, kp, wcr, wsr, ph > 0, dyn, angle, use_prof, taper, work,
                                           rec, lanes, group)
             if ti.static(angle):
                 for l in range(lanes):

@@ -13,6 +13,7 @@ import copy
 from dataclasses import dataclass
 from typing import Any
 
+from ..io.schema import N_ORDER_LEVELS
 from ..presets import DEFAULT_PRESET
 
 GROWTH_MODEL_KINDS = {
@@ -24,8 +25,9 @@ GROWTH_MODEL_KINDS = {
 SHARE_TOLERANCE = 1e-6
 """Shares (route speed shares, route assignment shares, choice shares) must sum to 1 within this."""
 
-MAX_ORDER = 40
-"""Highest polygon order the fleet simulator tracks (orders 1..40; ``order_levels_db``)."""
+MAX_ORDER = N_ORDER_LEVELS
+"""Highest polygon order the fleet simulator tracks (orders 1..40): the length of the
+``order_levels_db`` column (:data:`fleetwear.io.schema.N_ORDER_LEVELS`), by definition."""
 
 # CRH3-like train layout, used when only ``fleet.wheels`` is given.
 DEFAULT_CARS_PER_TRAINSET = 8

@@ -117,7 +117,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     """
     import pyarrow as pa
 
-    from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, LifecycleWriter, part_path, to_table
+    from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, TableWriter, part_path, to_table
     from ..analysis.polygon_growth import N_BINS
     from ..io.profiles import profiles_schema
     from .checkpoint import config_fingerprint, load_checkpoint, save_checkpoint
@@ -153,7 +153,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
                 for name in TABLES:
                     path = part_path(run_dir / f"{name}.parquet", spec.index, lo)
                     path.parent.mkdir(parents=True, exist_ok=True)
-                    writers[name] = stack.enter_context(LifecycleWriter(
+                    writers[name] = stack.enter_context(TableWriter(
                         path, schemas[name], config=config, metadata={**meta, **extra.get(name, {})}))
             for step in range(lo, min(lo + every, n_steps)):
                 rows = sim.step(state, step, check_invariants=check_invariants)

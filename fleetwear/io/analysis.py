@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pyarrow as pa
 
-from .parquet import LifecycleWriter, _f
+from .parquet import TableWriter, _f
 
 
 BIFURCATION_SCHEMA = pa.schema([
@@ -34,7 +34,7 @@ def write_bifurcation(path, res, params, options: dict) -> None:
     """Both sweeps of a :class:`~fleetwear.analysis.bifurcation.SweepResult`, one row group each."""
     meta = analysis_metadata(params, options)
     meta["fleetwear.hopf"] = json.dumps(res.hopf)
-    with LifecycleWriter(path, BIFURCATION_SCHEMA, meta) as w:
+    with TableWriter(path, BIFURCATION_SCHEMA, meta) as w:
         for d in ("up", "down"):
             n = res.values.size
             w.write({"vary": np.array([res.vary] * n), "value": res.values, "sweep": np.array([d] * n),
@@ -66,7 +66,7 @@ def write_histories(path, run, params, options: dict) -> None:
     """Decimated x, ẋ, z, Fτ histories of a :class:`~fleetwear.analysis.single.WheelRun`, one
     row group per wheel."""
     r = run.result
-    with LifecycleWriter(path, HISTORY_SCHEMA, analysis_metadata(params, options)) as w:
+    with TableWriter(path, HISTORY_SCHEMA, analysis_metadata(params, options)) as w:
         for i in range(run.batch.n_wheels):
             n = r.time_s.size
             w.write({"wheel": np.full(n, i, dtype=np.int32), "speed_kmh": np.full(n, run.batch.speed_kmh[i]),
@@ -76,7 +76,7 @@ def write_histories(path, run, params, options: dict) -> None:
 
 def write_spectra(path, freq_hz, amplitude_n, labels, params, options: dict) -> None:
     """Creep-force amplitude spectra (one row group per spectrum)."""
-    with LifecycleWriter(path, SPECTRUM_SCHEMA, analysis_metadata(params, options)) as w:
+    with TableWriter(path, SPECTRUM_SCHEMA, analysis_metadata(params, options)) as w:
         for i, (amp, lab) in enumerate(zip(amplitude_n, labels)):
             n = freq_hz.size
             w.write({"wheel": np.full(n, i, dtype=np.int32), "label": np.array([lab] * n),
@@ -100,5 +100,5 @@ def write_growth_map(path, gm, params, options: dict) -> None:
     meta = analysis_metadata(params, options)
     meta["fleetwear.probe_um"] = str(gm.probe_um)
     df = gm.to_frame()
-    with LifecycleWriter(path, GROWTH_MAP_SCHEMA, meta) as w:
+    with TableWriter(path, GROWTH_MAP_SCHEMA, meta) as w:
         w.write({c: df[c].to_numpy() for c in GROWTH_MAP_SCHEMA.names})

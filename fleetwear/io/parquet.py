@@ -46,14 +46,16 @@ dictionary (:data:`REASON_VALUES`).
 """
 from __future__ import annotations
 
+import contextlib
 import json
-import os
-import tempfile
+import sys
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from .atomic import replacing
 
 from .schema import (EVENT_VALUES, EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS,  # noqa: F401
                      REASON_VALUES, STATUS_VALUES, WHEELS_SCHEMA, EventCode, ReasonCode, StatusCode, _f)
@@ -154,8 +156,10 @@ def _encode_metadata(metadata: dict) -> dict[bytes, bytes]:
     return out
 
 
-class LifecycleWriter:
-    """Write a Parquet file of ``schema`` one row group per :meth:`write`, atomically.
+class TableWriter:
+    """Write a Parquet file of ``schema`` one row group per :meth:`write`, atomically
+    (:func:`fleetwear.io.atomic.replacing`: a temporary name, renamed with the umask's
+    permissions).
 
     Parameters
     ----------
@@ -175,7 +179,7 @@ class LifecycleWriter:
 
     Use as a context manager::
 
-        with LifecycleWriter(out, LIFECYCLE_SCHEMA, config=cfg) as w:
+        with TableWriter(out, LIFECYCLE_SCHEMA, config=cfg) as w:
             for step in ...:
                 w.write({"wheel_id": ..., ...})
 
@@ -192,30 +196,27 @@ class LifecycleWriter:
         merged["fleetwear.version"] = __version__
         missing = [k for k in REQUIRED_METADATA if k not in merged]
         if missing:
-            raise ValueError(f"LifecycleWriter needs the metadata {missing} (pass config=... or "
+            raise ValueError(f"TableWriter needs the metadata {missing} (pass config=... or "
                              "metadata={...})")
         self.schema = schema.with_metadata(_encode_metadata(merged))
         self.compression = compression
         self.row_groups = 0
         self.rows = 0
         self._writer = None
-        self._tmp = None
+        self._stack = None
         self._closed = False
 
-    def __enter__(self) -> "LifecycleWriter":
+    def __enter__(self) -> "TableWriter":
         if self._writer is not None or self._closed:
-            raise RuntimeError("a LifecycleWriter can be entered only once")
+            raise RuntimeError("a TableWriter can be entered only once")
         if not self.path.parent.is_dir():
             raise FileNotFoundError(f"directory {str(self.path.parent)!r} does not exist")
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
-                                   dir=self.path.parent)
-        os.close(fd)
-        self._tmp = Path(tmp)
+        self._stack = contextlib.ExitStack()
+        tmp = self._stack.enter_context(replacing(self.path))
         try:
-            self._writer = pq.ParquetWriter(str(self._tmp), self.schema,
-                                            compression=self.compression)
+            self._writer = pq.ParquetWriter(str(tmp), self.schema, compression=self.compression)
         except BaseException:
-            self._tmp.unlink(missing_ok=True)
+            self._stack.__exit__(*sys.exc_info())
             raise
         return self
 
@@ -224,7 +225,7 @@ class LifecycleWriter:
         :func:`to_table`) or a :class:`pyarrow.Table` of the schema. A call with zero rows
         writes nothing."""
         if self._writer is None:
-            raise RuntimeError("LifecycleWriter.write outside its `with` block")
+            raise RuntimeError("TableWriter.write outside its `with` block")
         table = columns if isinstance(columns, pa.Table) else to_table(columns, self.schema)
         if table.num_rows == 0:
             return
@@ -234,14 +235,18 @@ class LifecycleWriter:
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         writer, self._writer, self._closed = self._writer, None, True
+        stack, self._stack = self._stack, None
         try:
             writer.close()
-            if exc_type is None:
-                os.replace(self._tmp, self.path)
-        finally:
-            if self._tmp.exists():
-                self._tmp.unlink()
+        except BaseException:
+            stack.__exit__(*sys.exc_info())     # the temporary file goes, the error propagates
+            raise
+        stack.__exit__(exc_type, exc, tb)       # renamed into place only without an exception
         return False
+
+
+LifecycleWriter = TableWriter
+"""The former name of :class:`TableWriter` (it writes every table, not only the lifecycle)."""
 
 
 def read_metadata(path) -> dict:

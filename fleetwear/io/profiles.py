@@ -14,10 +14,10 @@ fixed-size list<float32>[K]: the radius deviation ``r(θ_k) − r̄`` [µm] at
 (:func:`fleetwear.physics.polygon.radius_deviation`). K is :data:`N_PROFILE_BINS` = 512 in
 :data:`PROFILES_SCHEMA`; :func:`profiles_schema` makes the schema for another K.
 
-Write it with :class:`~fleetwear.io.parquet.LifecycleWriter` (same metadata rules: the
+Write it with :class:`~fleetwear.io.parquet.TableWriter` (same metadata rules: the
 fleet TOML and the seed are required)::
 
-    with LifecycleWriter(run_dir / "profiles.parquet", PROFILES_SCHEMA, config=cfg) as w:
+    with TableWriter(run_dir / "profiles.parquet", PROFILES_SCHEMA, config=cfg) as w:
         w.write({"wheel_id": ids, "step": steps, "distance_km": km, "diameter_mm": d,
                  "deviation_um": dev_um})          # dev_um: (rows, 512)
 
