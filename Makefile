@@ -26,7 +26,7 @@ test-slow: install
 	$(BIN)/python -m pytest -q -m slow
 
 demo: install
-	$(BIN)/fleetwear demo --out reports
+	$(BIN)/fleetwear demo --out reports/demo
 
 bench: install
 	@$(BIN)/fleetwear bench

@@ -217,3 +217,47 @@ def test_repeated_kill_resume_cycles(base, tmp_path):
     print(f"\nkill/resume: {kills} SIGKILLs over {starts} starts; rows lost {lost}, duplicated {duplicated}")
     assert kills > 0 and lost == 0 and duplicated == 0
     assert_same_rows(ref, out)
+
+
+def test_a_full_disk_keeps_what_was_committed_and_resume_continues(base, reference, monkeypatch, capsys):
+    """ENOSPC while writing a part: one line naming the error and the resume command, exit 2;
+    the committed parts and checkpoints stay, and --resume gives the uninterrupted rows."""
+    from fleetwear.io import parquet
+    out = base / "full-disk"
+    real = parquet.TableWriter.write
+    calls = {"n": 0}
+
+    def write(self, columns):
+        if "shard=00001" in str(self.path) and "part-000002" in str(self.path):
+            raise OSError(28, "No space left on device", str(self.path))
+        calls["n"] += 1
+        return real(self, columns)
+    monkeypatch.setattr(parquet.TableWriter, "write", write)
+    rc, err = cli(["run", base / "shards.toml", "--out", out, "--shard-wheels", 8, "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert "No space left on device" in err and "--resume" in err and "Traceback" not in err
+    assert not list(out.rglob(".*.tmp"))                                 # no half-written part
+    assert (out / "checkpoints").is_dir() and json.loads((out / "run.json").read_text())["complete"] is False
+    monkeypatch.setattr(parquet.TableWriter, "write", real)               # space again
+    rc, err = cli(["run", base / "shards.toml", "--out", out, "--resume", "--no-progress"], capsys)
+    assert rc == 0, err
+    assert_same_rows(reference, out)
+
+
+def test_a_worker_that_dies_more_often_than_its_retries(base, reference, monkeypatch, capsys):
+    """Every worker that takes shard 1 dies at once: the run stops with one line saying so,
+    shard 0's work is kept, and --resume (on a healthy cluster) completes the same rows."""
+    from fleetwear.fleet import shards as sh
+    pytest.importorskip("distributed")
+    out = base / "doomed"
+    monkeypatch.setenv(sh.KILL_ENV, "1:start")        # the cluster's workers inherit it
+    rc, err = cli(["run", base / "shards.toml", "--out", out, "--shard-wheels", 8, "--workers", 2,
+                   "--no-progress"], capsys)
+    lines = [ln for ln in err.splitlines() if ln.startswith("fleetwear ")]
+    assert rc == 1 and len(lines) == 1 and "Traceback" not in err, err
+    assert "shard 1" in lines[0] and "died" in lines[0] and "--resume" in lines[0]
+    assert (out / "checkpoints" / "shard-00000.npz").is_file()
+    monkeypatch.delenv(sh.KILL_ENV)
+    rc, err = cli(["run", base / "shards.toml", "--out", out, "--resume", "--no-progress"], capsys)
+    assert rc == 0, err
+    assert_same_rows(reference, out)

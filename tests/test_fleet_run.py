@@ -4,6 +4,7 @@ import contextlib
 import io
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -97,8 +98,7 @@ def run_b(base, run_a):
     """The same config in a fresh process with a different thread count, replacing
     (--force) an earlier run directory."""
     out = base / "runs" / "b"
-    out.mkdir(parents=True)
-    (out / "lifecycle.parquet").write_text("an earlier run")
+    shutil.copytree(run_a[0], out)                 # an earlier run there, replaced
     threads = 2 if run_a[1]["threads"] == 1 else 1
     code = textwrap.dedent(f"""
         import fleetwear
@@ -108,6 +108,7 @@ def run_b(base, run_a):
         """)
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=300,
                    env={**os.environ, "FLEETWEAR_THREADS": ""})
+    assert sorted(p.name for p in out.parent.iterdir()) == ["a", "b"]     # nothing set aside is left
     return out
 
 

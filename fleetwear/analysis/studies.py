@@ -17,6 +17,7 @@ import numpy as np
 from .._record import Record
 from ..errors import UserInputError, require_nonnegative, require_positive
 from ..io.field import DIAMETER_RANGE_MM
+from ..io.paths import check_writable
 from ..physics import polygon
 from ..physics import stability as linear
 from ..physics.wheel import KMH
@@ -27,6 +28,15 @@ DOMINANT_BAND = (10, 40)
 
 DEFAULT_BETA = 1.6
 """Speed ratio β held fixed by :func:`hopf` when the speed is not the varied parameter [-]."""
+
+MAX_SPEED_KMH = 600.0
+"""Highest train speed a study accepts [km/h] (the wheel-rail record is 574.8 km/h)."""
+
+MAX_LOAD_KN = 500.0
+"""Highest static wheel load a study accepts [kN] (high-speed wheels carry 60-90 kN)."""
+
+MAX_REVOLUTIONS = 1000.0
+"""Longest window of a study, in wheel revolutions [-] (its force history grows with it)."""
 
 FIELD_FREQUENCY_TOLERANCE = 0.01
 """Relative tolerance of :func:`validate`'s frequency check, where a case has a measured f1 [-]."""
@@ -64,8 +74,26 @@ def preset_params(preset, wear_law: str | None = None) -> WheelRailParameters:
 
 
 def checked_load_n(params, load_kn):
-    """Wheel load [N] from ``load_kn`` [kN] (> 0), or the preset's default."""
-    return params.wheel_load_n_default if load_kn is None else require_positive("--load-kn", load_kn) * 1e3
+    """Wheel load [N] from ``load_kn`` [kN] (in (0, :data:`MAX_LOAD_KN`]), or the preset's default."""
+    return params.wheel_load_n_default if load_kn is None else _at_most(
+        "--load-kn", require_positive("--load-kn", load_kn), MAX_LOAD_KN, "kN") * 1e3
+
+
+def _at_most(option: str, value: float, maximum: float, unit: str) -> float:
+    if value > maximum:
+        raise UserInputError(option, value, f"at most {maximum:g} {unit}")
+    return value
+
+
+def checked_speed_kmh(speed_kmh) -> float:
+    """A train speed in (0, :data:`MAX_SPEED_KMH`] [km/h]."""
+    return _at_most("--speed-kmh", require_positive("--speed-kmh", speed_kmh), MAX_SPEED_KMH, "km/h")
+
+
+def checked_revolutions(revolutions) -> float:
+    """A window length in (0, :data:`MAX_REVOLUTIONS`] revolutions."""
+    return _at_most("--revolutions", require_positive("--revolutions", revolutions), MAX_REVOLUTIONS,
+                    "revolutions")
 
 
 def checked_damping(params, damping_ratio):
@@ -91,7 +119,7 @@ def _diameter_m(diameter_mm):
 def _wheel_inputs(params, speed_kmh, diameter_mm, load_kn, damping_ratio, kd, nd):
     """One wheel's operating point, checked: ``(speed_kmh, load_n, damping_ratio, kd, nd,
     diameter_m)``, None where the preset's default applies."""
-    speed_kmh = require_positive("--speed-kmh", speed_kmh)
+    speed_kmh = checked_speed_kmh(speed_kmh)
     load_n = None if load_kn is None else checked_load_n(params, load_kn)
     xi = None if damping_ratio is None else checked_damping(params, damping_ratio)
     kd = None if kd is None else require_nonnegative("--kd", kd)
@@ -106,9 +134,11 @@ def stability(preset=DEFAULT_PRESET, speed_kmh=None, *, beta=None, load_kn=None,
     """Linear stability of steady sliding at one operating point (eqs. 16-20, Routh-Hurwitz)."""
     params = preset_params(preset)
     if speed_kmh is not None:
-        speed_kmh = require_positive("--speed-kmh", speed_kmh)
+        speed_kmh = checked_speed_kmh(speed_kmh)
     elif beta is not None:
-        speed_kmh = float(params.speed_kmh_from_beta(require_positive("--beta", beta)))
+        beta = _at_most("--beta", require_positive("--beta", beta),
+                        float(params.beta_from_speed_kmh(MAX_SPEED_KMH)), f"(= {MAX_SPEED_KMH:g} km/h)")
+        speed_kmh = float(params.speed_kmh_from_beta(beta))
     else:
         raise UserInputError("--speed-kmh/--beta", None, "one of them (the operating speed)")
     load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
@@ -133,13 +163,15 @@ def hopf(preset=DEFAULT_PRESET, vary: str = "beta", *, beta=None, load_kn=None, 
     if vary not in _HOPF_UNIT:
         raise UserInputError("--vary", vary, f"one of {', '.join(_HOPF_UNIT)}")
     params = preset_params(preset)
-    beta = DEFAULT_BETA if beta is None else require_positive("--beta", beta)
+    beta_max = float(params.beta_from_speed_kmh(MAX_SPEED_KMH))
+    beta = DEFAULT_BETA if beta is None else _at_most("--beta", require_positive("--beta", beta), beta_max, "")
     load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
     scale, unit = _HOPF_UNIT[vary]
     rng = None
     if lo is not None or hi is not None:
-        lo = require_nonnegative("--from", lo if lo is not None else 0.0)
-        hi = require_positive("--to", hi if hi is not None else 0.0)
+        top = {"beta": beta_max, "load": MAX_LOAD_KN, "damping": 1.0}[vary]
+        lo = _at_most("--from", require_nonnegative("--from", lo if lo is not None else 0.0), top, unit)
+        hi = _at_most("--to", require_positive("--to", hi if hi is not None else 0.0), top, unit)
         if hi <= lo:
             raise UserInputError("--to", hi, f"a value above --from ({lo:g})")
         rng = (lo * scale, hi * scale)
@@ -175,13 +207,15 @@ def simulate(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, load_k
     params = preset_params(preset)
     speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
                                                        damping_ratio, kd, nd)
-    revs = require_positive("--revolutions", revolutions)
+    revs = checked_revolutions(revolutions)
     if revs < 4:
         raise UserInputError("--revolutions", revs, "at least 4 revolutions")
     distance_km = require_positive("--distance-km", distance_km)
     step_km = require_positive("--step-km", step_km)
-    if plot_prefix and not Path(plot_prefix).parent.exists():
-        raise UserInputError("--plot-prefix", plot_prefix, "a prefix in an existing directory")
+    if plot_prefix:
+        if not Path(plot_prefix).parent.exists():
+            raise UserInputError("--plot-prefix", plot_prefix, "a prefix in an existing directory")
+        check_writable(f"{plot_prefix}_time.png", "--plot-prefix")
     run = simulate_window(params, speed_kmh, load_n=load_n, damping_ratio=xi, kd=kd, nd=nd,
                           diameter_m=d_m, revolutions=revs, angle_bins=512)
     b = run.batch
@@ -244,11 +278,12 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
     distance_km = require_positive("--distance-km", distance_km)
     step_km = require_positive("--step-km", step_km)
     numerics = {k: require_positive(opt, v) for k, opt, v in
-                (("revolutions", "--revolutions", revolutions), ("spinup_s", "--spinup-s", spinup_s),
-                 ("kick_m", "--kick-m", kick_m)) if v is not None}
+                (("spinup_s", "--spinup-s", spinup_s), ("kick_m", "--kick-m", kick_m)) if v is not None}
+    if revolutions is not None:
+        numerics["revolutions"] = checked_revolutions(revolutions)
     rough = require_nonnegative("--roughness-um", roughness_um)
-    if int(seed) != seed or seed < 0:
-        raise UserInputError("--seed", seed, "an integer >= 0")
+    if int(seed) != seed or not 0 <= seed <= 2**63 - 1:
+        raise UserInputError("--seed", seed, "an integer >= 0 and < 2**63")
     hist = grow(params, speed_kmh, diameter_m=d_m, distance_km=distance_km, step_km=step_km, load_n=load_n,
                 damping_ratio=xi, kd=kd, nd=nd, growth_model=growth_model or DEFAULT_GROWTH_MODEL,
                 numerics=GrowthNumerics(**numerics), origin_rad=np.radians(theta0_deg), seed=int(seed),
@@ -285,7 +320,7 @@ def validate(preset=DEFAULT_PRESET, field=None, *, revolutions=20.0, distance_km
     params = preset_params(preset, wear_law)
     field_file = str(DEFAULT_FIELD_FILE) if field is None else str(field)
     cases = read_field_cases(field_file)
-    revs = require_positive("--revolutions", revolutions)
+    revs = checked_revolutions(revolutions)
     dist = require_positive("--distance-km", distance_km)
     hist = grow(params, cases["speed_kmh"].to_numpy(float), diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
                 distance_km=dist, step_km=min(dist, 10000.0), growth_model=growth_model or DEFAULT_GROWTH_MODEL,

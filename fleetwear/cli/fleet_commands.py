@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -22,6 +23,21 @@ DEFAULT_REPORTS_DIR = Path("reports")
 
 DEFAULT_COMPARE_FILE = DEFAULT_REPORTS_DIR / "compare.html"
 """``compare`` writes its page here unless ``--out`` is given."""
+
+CPU_S_PER_WHEEL_STEP = 0.12
+"""CPU time of one wheel and mileage step with the closed loop, measured with
+configs/crh3-fleet.toml (256 wheels x 30 steps in 464 s on 2 threads, docs/performance.md);
+the basis of ``run``'s estimate [s]."""
+
+MAX_ESTIMATE_H = 12.0
+"""``run`` refuses a run estimated above this many hours, unless ``--yes`` [h]."""
+
+
+def estimated_hours(cfg, workers=None) -> float:
+    """Wall time a run of ``cfg`` takes here, roughly: wheel-steps x CPU time per wheel-step
+    over the threads (or the local workers) [h]."""
+    parallel = workers if workers else max(1, min(cfg.run.threads, os.cpu_count() or 1))
+    return cfg.fleet.wheels * cfg.run.n_steps * CPU_S_PER_WHEEL_STEP / parallel / 3600.0
 
 
 def _args_run(p):
@@ -43,6 +59,8 @@ def _args_run(p):
                         "spread over the workers, at most 4096)")
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted run in --out from its last checkpoint")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run even when the estimated time is above {MAX_ESTIMATE_H:g} h")
 
 
 def _args_report(p):
@@ -76,24 +94,44 @@ def _field_lines(fc: dict) -> list[str]:
 
 
 def cmd_run(args):
-    from ..fleet.simulate import check_out_dir, check_resume_dir
+    from ..fleet.simulate import check_out_dir, check_resume_dir, with_stored_overrides
     cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
                           threads=args.threads, shard_wheels=args.shard_wheels)
-    out = Path(args.out) if args.out else DEFAULT_REPORTS_DIR / cfg.name
+    if args.out == "":
+        raise UserInputError("--out", "", "a directory name (not empty)")
+    out = Path(args.out) if args.out is not None else DEFAULT_REPORTS_DIR / cfg.name
     if args.resume and args.force:
         raise UserInputError("--resume", True, "either --resume or --force, not both")
-    if args.workers is not None and args.workers < 1:
-        raise UserInputError("--workers", args.workers, "a number of worker processes >= 1")
+    cpus = os.cpu_count() or 1
+    if args.workers is not None and not 1 <= args.workers <= cpus:
+        raise UserInputError("--workers", args.workers, f"a number of worker processes in 1..{cpus} "
+                             "(this machine's CPUs; a bigger cluster: --scheduler)")
+    hours = estimated_hours(cfg, args.workers)
+    if hours > MAX_ESTIMATE_H and not args.yes:
+        raise UserInputError("--wheels/--horizon-km", f"{cfg.fleet.wheels} wheels x {cfg.run.n_steps} steps",
+                             f"a run of at most {MAX_ESTIMATE_H:g} h here (estimated {hours:,.0f} h at "
+                             f"{CPU_S_PER_WHEEL_STEP:g} CPU-s per wheel-step); pass --yes to run it anyway")
     # before any work (run_fleet checks again)
     if args.resume:
+        cfg = with_stored_overrides(cfg, out)
         check_resume_dir(out, cfg)
     else:
         check_out_dir(out, args.force)
     # the run initialises Taichi with cfg.run.threads (= --threads when given). Taichi
     # prints its banner to stdout (on import and on ti.init): keep stdout for the result.
-    with contextlib.redirect_stdout(sys.stderr):
-        result = api.run(cfg, out, workers=args.workers, scheduler=args.scheduler,
-                         progress=not args.no_progress, force=args.force, resume=args.resume)
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            result = api.run(cfg, out, workers=args.workers, scheduler=args.scheduler,
+                             progress=not args.no_progress, force=args.force, resume=args.resume)
+    except KeyboardInterrupt:
+        sys.stderr.write(_interrupted(args, out) + "\n")
+        raise
+    except OSError as exc:      # disk full, permissions: say what was kept
+        from ..fleet import checkpoint as ck
+        if out.is_dir() and ck.committed_checkpoints(out):
+            exc.fleetwear_hint = (f"the run in {out} keeps what it committed; continue it with "
+                                  f"`fleetwear run {args.config} --out {out} --resume`")
+        raise
     summary = result.to_dict()
     if args.json:
         emit(summary, True, None)
@@ -117,13 +155,29 @@ def cmd_report(args):
     return 0
 
 
+def _interrupted(args, out: Path) -> str:
+    """What an interrupted ``run`` kept, and the command that continues it."""
+    from ..fleet import checkpoint as ck
+    kept = ck.committed_checkpoints(out) if out.is_dir() else []
+    if not kept:
+        again = "the run it was to replace is unchanged; " if args.force and out.is_dir() else ""
+        return (f"fleetwear run: interrupted before the first checkpoint: nothing could be kept; "
+                f"{again}start again with the same command")
+    info = ck.read_run_info(out) or {}
+    n_shards = -(-int(info.get("wheels", 1)) // int(info.get("shard_wheels", 1) or 1))
+    steps = ck.committed_steps(out, n_shards)
+    total = info.get("steps", "?")
+    return (f"fleetwear run: interrupted; {len(kept)} of {n_shards} shard(s) have a checkpoint, "
+            f"all shards have {steps} of {total} steps committed, in {out}; continue with:\n"
+            f"  fleetwear run {args.config} --out {out} --resume")
+
+
 def _compare_out(path) -> Path:
+    from ..io.paths import check_writable
     out = Path(path) if path else DEFAULT_COMPARE_FILE
     if out.suffix.lower() not in (".html", ".htm"):
         raise UserInputError("--out", str(out), "an .html file")
-    if out.is_dir():
-        raise UserInputError("--out", str(out), "a file, not a directory")
-    return out
+    return check_writable(out, "--out")
 
 
 def _nan_to_none(v):

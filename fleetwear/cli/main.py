@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 
 from .._version import __version__
@@ -15,12 +16,21 @@ COMMANDS = {c.name: c for c in (*tool_commands.COMMANDS[:1], *wheel_commands.COM
 """Every subcommand (:class:`~fleetwear.cli.command.Command`), in ``--help`` order."""
 
 
+TRACEBACK_ENV = "FLEETWEAR_TRACEBACK"
+"""Set to show the traceback of an internal error (a bug) instead of its one line."""
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block) and exit code 2."""
 
     def error(self, message):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         sys.exit(2)
+
+
+def _hint(exc) -> str:
+    hint = getattr(exc, "fleetwear_hint", None)
+    return f"; {hint}" if hint else ""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,11 +54,23 @@ def main(argv=None) -> int:
         sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
         return 2
     except RunFailed as exc:
-        sys.stderr.write(f"fleetwear {args.command}: error: {exc}\n")
+        sys.stderr.write(f"fleetwear {args.command}: error: {exc}{_hint(exc)}\n")
         return 1
     except KeyboardInterrupt:
         sys.stderr.write("fleetwear: interrupted\n")
         return 130
+    except OSError as exc:      # the environment's fault: disk full, permissions, a vanished file
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"fleetwear {args.command}: error: {exc.strerror or exc}{where}{_hint(exc)}\n")
+        return 2
+    except Exception as exc:    # a bug: one line and how to see more
+        if os.environ.get(TRACEBACK_ENV):
+            raise
+        first = (str(exc).splitlines() or [""])[0]
+        sys.stderr.write(f"fleetwear {args.command}: internal error: {type(exc).__name__}: {first} "
+                         f"(a bug in fleetwear: please report it with the command; {TRACEBACK_ENV}=1 "
+                         "shows the traceback)\n")
+        return 1
     finally:
         output.STDOUT[0] = None
 

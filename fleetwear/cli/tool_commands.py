@@ -5,6 +5,13 @@ from pathlib import Path
 
 from .. import api
 from ..errors import UserInputError
+from ..io.paths import check_writable
+
+MAX_STARTS = 1000
+"""Most least-squares starts of ``calibrate``."""
+
+MAX_SEED = 2**32 - 1
+"""Largest ``calibrate --seed`` (the starts are drawn by NumPy from a 32-bit seed)."""
 from .command import Command, add_preset
 from .output import emit, real_stdout
 
@@ -41,8 +48,11 @@ def cmd_calibrate(args):
     out = Path(args.out)
     if not out.parent.exists():
         raise UserInputError("--out", str(out), "a file in an existing directory")
-    if args.starts < 1:
-        raise UserInputError("--starts", args.starts, "an integer >= 1")
+    check_writable(out, "--out", suffix=".toml")       # before minutes of fitting
+    if not 1 <= args.starts <= MAX_STARTS:
+        raise UserInputError("--starts", args.starts, f"an integer in 1..{MAX_STARTS}")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise UserInputError("--seed", args.seed, f"an integer in 0..{MAX_SEED}")
     res = calibrate(start, targets, args.name or out.stem, starts=args.starts, seed=args.seed)
     res.params.save(out)
     rows = [{"target": r.label, "achieved": r.achieved, "residual": r.residual, "met": r.met,
@@ -63,7 +73,8 @@ def cmd_calibrate(args):
 
 
 def _args_demo(p):
-    p.add_argument("--out", default="reports", help="directory for the figures and the fleet run")
+    p.add_argument("--out", default="reports/demo", help="directory for the figures and the fleet run "
+                   "(its own, so that it never replaces a run of `fleetwear run`)")
     add_preset(p)
     p.add_argument("--no-fleet", action="store_true", help="skip the default fleet run")
     p.add_argument("--no-paper", action="store_true", help="skip the paper's figures (the slowest part)")
@@ -82,7 +93,7 @@ def cmd_demo(args):
     cfg = None
     if not args.no_fleet:  # the shipped config with --wheels/--horizon-km, checked before any work
         cfg = api.load_config(demo_config_path(), wheels=args.wheels, horizon_km=args.horizon_km)
-    out = Path(args.out)
+    out = check_writable(args.out, "--out", directory=True)
     (out / "stability").mkdir(parents=True, exist_ok=True)
     path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
     pts = stability.hopf_points(params, "beta", load_n=params.wheel_load_n_default)

@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import api
 from ..errors import UserInputError, require_nonnegative, require_positive
+from ..io.paths import check_writable
 from .command import (Command, add_growth_model, add_operating, add_preset, add_wear_law, add_wheel,
                       options_record, wheel_kwargs)
 from .output import emit
@@ -116,13 +117,23 @@ def cmd_validate(args):
     return 0 if r.all_ok else 1
 
 
+MAX_POINTS = 2001
+"""Most points of a bifurcation sweep (each one a simulated window, up and down)."""
+
+MAX_WINDOW_S = 60.0
+"""Longest simulated time per bifurcation point [s]."""
+
+MAX_GRID_POINTS = 2000
+"""Most (speed, diameter) cells of a growth map."""
+
+
 def _check_out(path_str, option, suffix):
     path = Path(path_str)
     if path.suffix.lower() != suffix:
         raise UserInputError(option, path_str, f"a {suffix} file name")
     if not path.parent.exists():
         raise UserInputError(option, path_str, "a file in an existing directory")
-    return path
+    return check_writable(path, option)
 
 
 def _args_bifurcation(p):
@@ -155,8 +166,10 @@ def cmd_bifurcation(args):
         raise UserInputError("--from", lo, "a speed ratio > 0" if args.vary == "beta" else "a load > 0 kN")
     if args.vary == "damping" and hi >= 1:
         raise UserInputError("--to", hi, "a damping ratio < 1")
-    if args.points < 3:
-        raise UserInputError("--points", args.points, "an integer >= 3")
+    if not 3 <= args.points <= MAX_POINTS:
+        raise UserInputError("--points", args.points, f"an integer in 3..{MAX_POINTS}")
+    if args.window_s > MAX_WINDOW_S:
+        raise UserInputError("--window-s", args.window_s, f"at most {MAX_WINDOW_S:g} s per point")
     beta = DEFAULT_BETA if args.beta is None else require_positive("--beta", args.beta)
     res = sweep(params, args.vary, np.linspace(lo, hi, args.points), beta=beta,
                 load_n=checked_load_n(params, args.load_kn), damping_ratio=checked_damping(params, args.damping_ratio),
@@ -217,6 +230,9 @@ def cmd_growth_map(args):
         raise UserInputError("--speeds-kmh", args.speeds_kmh, "speeds > 0 km/h")
     if diameters.size == 0 or np.any((diameters < lo) | (diameters > hi)):
         raise UserInputError("--diameters-mm", args.diameters_mm, f"diameters in {lo:g}-{hi:g} mm")
+    if speeds.size * diameters.size > MAX_GRID_POINTS:
+        raise UserInputError("--speeds-kmh", args.speeds_kmh, f"at most {MAX_GRID_POINTS} cells of "
+                             f"speed x diameter (this is {speeds.size * diameters.size})")
     if not 1 <= args.orders <= 120:
         raise UserInputError("--orders", args.orders, "an integer in 1..120")
     probe = require_positive("--probe-um", args.probe_um)
@@ -262,6 +278,7 @@ def cmd_paper(args):
                     "step_km": require_positive("--step-km", args.step_km),
                     "distance_km": require_positive("--distance-km", args.distance_km),
                     "growth_model": args.growth_model, "aligned_revolutions": args.aligned_revolutions}
+    check_writable(args.out, "--out", directory=True)
     found = paper.reproduce(params, args.out, only, wear_options=wear_options)
     emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
          f"wrote {', '.join(found)} into {args.out}")

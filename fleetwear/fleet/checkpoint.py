@@ -136,3 +136,18 @@ def committed_checkpoints(run_dir) -> list[Path]:
     """The checkpoint files of ``run_dir`` (none: nothing to resume)."""
     d = Path(run_dir) / CHECKPOINT_DIR
     return sorted(d.glob("shard-*.npz")) if d.is_dir() else []
+
+
+def committed_steps(run_dir, n_shards: int | None = None) -> int:
+    """Steps committed by every shard of ``run_dir``: the smallest ``next_step`` of its
+    checkpoints, 0 when fewer than ``n_shards`` shards have one."""
+    steps = []
+    for path in committed_checkpoints(run_dir):
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                steps.append(int(z["next_step"]))
+        except (OSError, ValueError, KeyError, EOFError):
+            return 0
+    if not steps or (n_shards is not None and len(steps) < n_shards):
+        return 0
+    return min(steps)

@@ -67,10 +67,12 @@ def _number(where: str, v) -> float:
     return float(v)
 
 
-def _positive(where: str, v) -> float:
+def _positive(where: str, v, maximum: float | None = None) -> float:
     x = _number(where, v)
     if not x > 0:
         raise UserInputError(where, v, "a number > 0")
+    if maximum is not None and x > maximum:
+        raise UserInputError(where, v, f"a number in (0, {maximum:g}]")
     return x
 
 
@@ -81,14 +83,16 @@ def _nonneg(where: str, v) -> float:
     return x
 
 
-def _int(where: str, v, minimum: int | None = None) -> int:
-    """An integer (an integral float such as ``2e3`` is accepted)."""
+def _int(where: str, v, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (an integral float such as ``2e3`` is accepted) in [minimum, maximum]."""
+    span = ("an integer" + (f" >= {minimum}" if minimum is not None else "")
+            + (f" and <= {maximum}" if maximum is not None else ""))
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (
             isinstance(v, float) and not (math.isfinite(v) and v == int(v))):
-        raise UserInputError(where, v, "an integer" + (f" >= {minimum}" if minimum is not None else ""))
+        raise UserInputError(where, v, span)
     n = int(v)
-    if minimum is not None and n < minimum:
-        raise UserInputError(where, v, f"an integer >= {minimum}")
+    if (minimum is not None and n < minimum) or (maximum is not None and n > maximum):
+        raise UserInputError(where, v, span)
     return n
 
 

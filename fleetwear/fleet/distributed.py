@@ -108,6 +108,8 @@ def run_shards(client, config, run_dir, layout, *, line_method: str, check_invar
                              key=f"fleetwear-shard-{spec.index:05d}-{token}", pure=False, retries=1)
                for spec in layout]
     index = {f.key: spec.index for f, spec in zip(futures, layout)}
+    kept = (f"the run in {run_dir} is resumable with --resume" if run_dir is not None
+            else "the run was in memory only: nothing is kept")
     results = {}
     disable = not progress or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
     with tqdm(total=len(futures), unit="shard", disable=disable, desc=f"{config.name}: shards") as bar:
@@ -118,14 +120,13 @@ def run_shards(client, config, run_dir, layout, *, line_method: str, check_invar
                     results[k] = fut.result()
                 except KilledWorker as exc:
                     raise ShardFailed(
-                        f"shard {k}: its worker died {ALLOWED_FAILURES + 1} times or more ({exc}); "
-                        f"the run in {run_dir} is resumable with --resume") from None
+                        f"shard {k}: its worker died {ALLOWED_FAILURES + 1} times or more "
+                        f"({type(exc).__name__}); {kept}") from None
                 except Exception as exc:
                     if isinstance(exc, UserInputError):
                         raise
                     raise ShardFailed(f"shard {k} failed on the cluster: {type(exc).__name__}: "
-                                      f"{str(exc).splitlines()[0] if str(exc) else ''}; the run in "
-                                      f"{run_dir} is resumable with --resume") from exc
+                                      f"{str(exc).splitlines()[0] if str(exc) else ''}; {kept}") from exc
                 bar.update(1)
         finally:
             for f in futures:

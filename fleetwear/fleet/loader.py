@@ -23,7 +23,8 @@ from ..errors import UserInputError
 from ..presets import WheelRailParameters, dump_toml, load_preset_file, resolve_preset
 from .checks import (_bool, _check_keys, _diameter, _int, _key, _list, _nonneg, _number, _positive,
                      _shares, _str, _table)
-from .defaults import ASSUMED_DEFAULTS, DEFAULTS, MAX_ORDER, OVERRIDE_KEYS, SHARE_TOLERANCE
+from .defaults import (ASSUMED_DEFAULTS, DEFAULTS, MAX_HORIZON_KM, MAX_ORDER, MAX_SEED, MAX_WHEELS,
+                       MAX_WINDOW_REVOLUTIONS, OVERRIDE_KEYS, SHARE_TOLERANCE)
 from .distributions import Distribution, parse_distribution
 from .schema import (FleetConfig, FleetSection, MaintenanceSection, OperationSection, PhysicsSection,
                      RouteConfig, RunSection)
@@ -48,6 +49,14 @@ def load_config(path) -> FleetConfig:
     return parse_config(text, name=path.stem, base_dir=path.parent, source=str(path))
 
 
+def _run_name(name: str) -> str:
+    """``name`` if it is one path part (it names the run directory under ``reports/``)."""
+    if name in (".", "..") or any(c in name for c in "/\\\0") or name != name.strip() or name.startswith("."):
+        raise UserInputError("name", name, "one path part (letters, digits, '-', '_', '.'; no "
+                             "'/', no leading '.'): it names the run directory under reports/")
+    return name
+
+
 def config_from_dict(data: dict, name: str = "fleet", base_dir=None, source: str = "<dict>") -> FleetConfig:
     """Check a fleet file given as a dict of TOML values, e.g. :meth:`FleetConfig.to_toml_dict`:
     ``parse_config(dump_toml(data), ...)``, so ``toml_text`` is the file the dict makes."""
@@ -67,7 +76,7 @@ def parse_config(text: str, name: str = "fleet", base_dir=None, source: str = "<
     _check_keys("", {k: v for k, v in data.items() if k != "resolved"},
                 ("name", "description", "fleet", "operation", "maintenance", "physics", "run",
                  "assumptions"), "the top level")
-    cfg_name = _str("name", _get(data, "name", used, name=name), nonempty=True)
+    cfg_name = _run_name(_str("name", _get(data, "name", used, name=name), nonempty=True))
     description = _str("description", _get(data, "description", used))
     normalise = resolved is None
     physics = _parse_physics(_table("physics", data.get("physics", {})),
@@ -169,14 +178,14 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
     wpc = _int("fleet.wheels_per_car", _get(t, "fleet.wheels_per_car", used), 1)
     per_train = cars * wpc
     if "trainsets" in t:
-        trainsets = _int("fleet.trainsets", t["trainsets"], 1)
+        trainsets = _int("fleet.trainsets", t["trainsets"], 1, MAX_WHEELS)
         wheels = trainsets * per_train
         if "wheels" in t and _int("fleet.wheels", t["wheels"], 1) != wheels:
             raise UserInputError("fleet.wheels", t["wheels"],
                                  f"trainsets x cars_per_trainset x wheels_per_car = {wheels} "
                                  "(or leave out one of fleet.wheels / fleet.trainsets)")
     elif "wheels" in t:
-        wheels = _int("fleet.wheels", t["wheels"], 1)
+        wheels = _int("fleet.wheels", t["wheels"], 1, MAX_WHEELS)
         trainsets = -(-wheels // per_train)
     else:
         raise UserInputError("fleet.wheels", None,
@@ -325,8 +334,11 @@ def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSec
     if "horizon_years" in t:
         years = _positive("run.horizon_years", t["horizon_years"])
         horizon = years * 365.0 * operation.daily_km.expected_value()
+        if horizon > MAX_HORIZON_KM:
+            raise UserInputError("run.horizon_years", years, f"a horizon of at most {MAX_HORIZON_KM:g} km "
+                                 f"(this is {horizon:g} km)")
     else:
-        horizon = _positive("run.horizon_km", _get(t, "run.horizon_km", used))
+        horizon = _positive("run.horizon_km", _get(t, "run.horizon_km", used), maximum=MAX_HORIZON_KM)
     step_raw = _get(t, "run.step_km", used)
     step = _positive("run.step_km", step_raw)
     if step > horizon:
@@ -335,8 +347,8 @@ def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSec
         raise UserInputError("run.step_km", step_raw,
                              f"a step <= maintenance.interval_km ({maintenance.interval_km:g} km), "
                              "so that reprofiling can happen at its interval")
-    window = _int("run.window_revolutions", _get(t, "run.window_revolutions", used), 1)
-    seed = _int("run.seed", _get(t, "run.seed", used), 0)
+    window = _int("run.window_revolutions", _get(t, "run.window_revolutions", used), 1, MAX_WINDOW_REVOLUTIONS)
+    seed = _int("run.seed", _get(t, "run.seed", used), 0, MAX_SEED)
     threads = _int("run.threads", _get(t, "run.threads", used), 1)
     every = _int("run.checkpoint_every", _get(t, "run.checkpoint_every", used), 1)
     shard = _int("run.shard_wheels", t["shard_wheels"], 1) if "shard_wheels" in t else None

@@ -8,32 +8,94 @@ from pathlib import Path
 
 from ..analysis.single import DEFAULT_LINE_METHOD
 from ..errors import UserInputError
+from ..io.paths import check_writable
 from . import checkpoint as ck
 from .config import FleetConfig
 
 
-def _is_replaceable(path: Path) -> bool:
-    """Whether ``--force`` may replace ``path``: an empty directory or a run directory."""
-    if not path.is_dir() or path.is_symlink():
-        return False
-    entries = {p.name for p in path.iterdir()}
-    return not entries or "lifecycle.parquet" in entries or "run.json" in entries
+RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet",
+             "summary.json", "report.html", "run.json")
+"""Entries of a complete run directory, as :func:`fleetwear.run` writes them (the three
+step tables are dataset directories, see :mod:`fleetwear.io.parquet`)."""
+
+RUN_ENTRIES = frozenset(RUN_FILES) | {ck.CHECKPOINT_DIR}
+"""Everything a run may leave in its directory (besides its hidden ``.*.tmp`` files)."""
+
+SET_ASIDE_INFIX = ".replaced-"
+"""``--force`` renames the run it replaces to ``.<name>.replaced-<token>`` beside it until
+the new run completes (:func:`set_aside`)."""
+
+
+def is_run_record(info) -> bool:
+    """Whether ``info`` (a parsed ``run.json``) is one that ``fleetwear run`` wrote."""
+    return isinstance(info, dict) and info.get("format") == ck.RUN_FORMAT and \
+        isinstance(info.get("config_fingerprint"), str) and "complete" in info
+
+
+def _why_not_replaceable(path: Path) -> str | None:
+    """None if ``--force`` may replace ``path`` (an empty directory, or a run directory
+    holding only what a run writes); else why not."""
+    if path.is_symlink() or not path.is_dir():
+        return "not a directory"
+    entries = sorted(path.iterdir())
+    if not entries:
+        return None
+    try:
+        info = ck.read_run_info(path)
+    except UserInputError:
+        info = None
+    if not is_run_record(info):
+        return "not a run directory (no run.json written by `fleetwear run`)"
+    foreign = [e.name for e in entries if e.name not in RUN_ENTRIES
+               and not (e.name.startswith(".") and e.name.endswith(".tmp"))]
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+        return f"it also holds files a run does not write ({shown})"
+    return None
 
 
 def check_out_dir(out_dir, force: bool = False) -> Path:
-    """Raise :class:`UserInputError` unless ``out_dir`` may be written (see :func:`run_fleet`)."""
+    """Raise :class:`UserInputError` unless ``out_dir`` may be written (see
+    :func:`fleetwear.fleet.simulate.run_fleet`): a directory that does not exist yet, or with
+    ``force`` an empty one or an earlier run directory that holds nothing but a run's files."""
+    if str(out_dir) == "":
+        raise UserInputError("--out", "", "a directory name (not empty)")
     out = Path(out_dir)
+    if out.name in ("", ".", ".."):
+        raise UserInputError("--out", str(out), "a directory name (not '.' or '..')")
     if out.exists() or out.is_symlink():
         if not force:
             raise UserInputError("--out", str(out), "a directory that does not exist yet "
                                  "(pass --force to replace an earlier run)")
-        if not _is_replaceable(out):
-            raise UserInputError("--out", str(out), "with --force, an earlier run directory "
-                                 "(one with lifecycle.parquet or run.json) or an empty directory; refusing "
-                                 "to replace anything else")
-    if out.name in ("", ".", ".."):
-        raise UserInputError("--out", str(out), "a directory name (not '.' or '..')")
+        why = _why_not_replaceable(out)
+        if why is not None:
+            raise UserInputError("--out", str(out), f"with --force, an earlier run directory or an "
+                                 f"empty directory; refusing to replace this one: {why}")
+    check_writable(out, "--out", directory=True)
     return out
+
+
+def set_aside(out: Path) -> Path:
+    """Rename the run directory ``out`` that ``--force`` replaces to a hidden sibling (the
+    same file system, so one atomic rename); returns the new path."""
+    import uuid
+    backup = out.with_name(f".{out.name}{SET_ASIDE_INFIX}{uuid.uuid4().hex[:8]}")
+    os.rename(out, backup)
+    return backup
+
+
+def restore(backup: Path, out: Path) -> None:
+    """Put a set-aside run back at ``out`` (the replacement failed before keeping anything)."""
+    os.rename(backup, out)
+
+
+def drop_set_aside(out: Path, info: dict) -> None:
+    """Delete the run that ``out``'s run replaced (``run.json``'s ``replaces``), once ``out``
+    is complete."""
+    import shutil
+    name = info.get("replaces")
+    if name and SET_ASIDE_INFIX in name and "/" not in name:
+        shutil.rmtree(out.parent / name, ignore_errors=True)
 
 
 def make_parents(path: Path) -> list[Path]:
@@ -62,9 +124,26 @@ def with_stored_layout(config: FleetConfig, info: dict) -> FleetConfig:
         config.run, shard_wheels=int(info["shard_wheels"])))
 
 
+def with_stored_overrides(config: FleetConfig, out_dir) -> FleetConfig:
+    """``config`` with the overrides the run in ``out_dir`` was started with (``run.json``'s
+    ``overrides``) where ``config`` does not set them itself: ``--resume`` needs no repeated
+    ``--wheels`` or ``--horizon-km``."""
+    out = Path(out_dir)
+    try:
+        info = ck.read_run_info(out) if out.is_dir() else None
+    except UserInputError:
+        return config
+    stored = (info or {}).get("overrides") or {}
+    given = {k for k, _ in config.overrides}
+    kwargs = {k.split(".", 1)[1]: v for k, v in stored.items()
+              if k not in given and k != "run.threads"}
+    return config.with_overrides(**kwargs) if kwargs else config
+
+
 def check_resume_dir(out_dir, config: FleetConfig, line_method: str = DEFAULT_LINE_METHOD):
-    """Check that ``out_dir`` holds an interrupted run of ``config`` with a checkpoint;
-    returns ``(path, run.json contents)`` or raises :class:`UserInputError`."""
+    """Check that ``out_dir`` holds an interrupted run of ``config`` (its stored overrides
+    applied, :func:`with_stored_overrides`) with a checkpoint; returns ``(path, run.json
+    contents)`` or raises :class:`UserInputError`."""
     out = Path(out_dir)
     info = ck.read_run_info(out) if out.is_dir() else None
     if info is None:

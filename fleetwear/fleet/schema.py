@@ -10,12 +10,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from dataclasses import dataclass, field
 
 from ..errors import UserInputError
 from ..presets import WheelRailParameters
 from .checks import _int, _positive
-from .defaults import DEFAULT_CHECKPOINT_EVERY, GROWTH_MODEL_KINDS
+from .defaults import DEFAULT_CHECKPOINT_EVERY, GROWTH_MODEL_KINDS, MAX_HORIZON_KM, MAX_SEED, MAX_WHEELS
 from .distributions import Distribution
 
 
@@ -157,24 +158,25 @@ class FleetConfig:
         """
         cfg, done = self, list(self.overrides)
         if wheels is not None:
-            n = _int("--wheels", wheels, minimum=1)
+            n = _int("--wheels", wheels, minimum=1, maximum=MAX_WHEELS)
             fl = cfg.fleet
             fl = dataclasses.replace(fl, wheels=n, trainsets=-(-n // fl.wheels_per_trainset))
             cfg = dataclasses.replace(cfg, fleet=fl)
             done.append(("fleet.wheels", n))
         run = cfg.run
         if horizon_km is not None:
-            h = _positive("--horizon-km", horizon_km)
+            h = _positive("--horizon-km", horizon_km, maximum=MAX_HORIZON_KM)
             if run.step_km > h:
                 raise UserInputError("--horizon-km", horizon_km,
                                      f"a mileage >= run.step_km ({run.step_km:g} km)")
             run = dataclasses.replace(run, horizon_km=h, horizon_years=None)
             done.append(("run.horizon_km", h))
         if seed is not None:
-            run = dataclasses.replace(run, seed=_int("--seed", seed, minimum=0))
+            run = dataclasses.replace(run, seed=_int("--seed", seed, minimum=0, maximum=MAX_SEED))
             done.append(("run.seed", run.seed))
         if threads is not None:
-            run = dataclasses.replace(run, threads=_int("--threads", threads, minimum=1))
+            run = dataclasses.replace(run, threads=_int("--threads", threads, minimum=1,
+                                                        maximum=os.cpu_count() or 1))
             done.append(("run.threads", run.threads))
         if shard_wheels is not None:
             run = dataclasses.replace(run, shard_wheels=_int("--shard-wheels", shard_wheels, minimum=1))

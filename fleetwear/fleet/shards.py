@@ -29,7 +29,8 @@ TABLES = ("lifecycle", "events", "profiles")
 KILL_ENV = "FLEETWEAR_TEST_KILL_AFTER"
 """Fault injection for the tests: ``"SHARD:STEP"`` makes the process that runs shard SHARD
 SIGKILL itself right after committing the checkpoint whose ``next_step`` is STEP (a worker
-lost mid-run). Unset in real runs."""
+lost mid-run); ``"SHARD:start"``, as soon as it starts the shard (every retry dies too).
+Unset in real runs."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ def _remove_uncommitted(run_dir: Path, shard: int, next_step: int) -> None:
                 p.unlink(missing_ok=True)
 
 
-def _maybe_kill(shard: int, next_step: int) -> None:
+def _maybe_kill(shard: int, next_step) -> None:
     if os.environ.get(KILL_ENV) == f"{shard}:{next_step}":
         os.kill(os.getpid(), signal.SIGKILL)
 
@@ -122,6 +123,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     from ..io.profiles import profiles_schema
     from .checkpoint import config_fingerprint, load_checkpoint, save_checkpoint
     from .stepper import ShardSimulator, profile_sample_ids
+    _maybe_kill(spec.index, "start")
     run_dir = None if run_dir is None else Path(run_dir)
     fingerprint = config_fingerprint(config)
     n_steps, every = config.run.n_steps, config.run.checkpoint_every

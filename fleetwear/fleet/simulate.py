@@ -95,18 +95,14 @@ from . import checkpoint as ck
 from . import shards as sh
 from .config import FleetConfig
 from .maintenance import MaintenancePlan, plan_maintenance  # noqa: F401  (the policy, re-exported)
-from .outdir import (check_out_dir, check_resume_dir, make_parents, remove_failed,  # noqa: F401
-                     umask_permissions, with_stored_layout)
+from .outdir import (RUN_FILES, check_out_dir, check_resume_dir, drop_set_aside,  # noqa: F401
+                     make_parents, remove_failed, restore, set_aside, umask_permissions,
+                     with_stored_layout, with_stored_overrides)
 from .result import FleetResult, FleetSummary, fleet_table
 from .sampling import sample_fleet
 from .stepper import (DOMINANT_BAND, PROFILE_SAMPLE_WHEELS, ShardSimulator,  # noqa: F401
                       profile_sample_ids)
 from .summary import summarise, write_summary
-
-RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet",
-             "summary.json", "report.html", "run.json")
-"""Entries of a complete run directory, as :func:`fleetwear.run` writes them (the three
-step tables are dataset directories, see :mod:`fleetwear.io.parquet`)."""
 
 WHEELS_FILE = "wheels.parquet"
 """The sampled fleet of a run directory (:data:`fleetwear.io.schema.WHEELS_SCHEMA`)."""
@@ -223,7 +219,9 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         A run directory to write (its parents are created): the Parquet parts and
         checkpoints as the run goes, then ``wheels.parquet`` and ``summary.json``. It must
         not exist, unless ``force`` (an earlier run directory, complete or not, or an empty
-        directory there is deleted first) or ``resume``. None: the run stays in memory.
+        directory there is replaced; it is set aside until the new run completes, and put
+        back if the new run fails before its first checkpoint) or ``resume``. None: the run
+        stays in memory.
     progress : bool
         A tqdm bar on stderr (only when stderr is a terminal).
     resume : bool
@@ -261,21 +259,27 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
     if out_dir is None:
         if resume or force:
             raise UserInputError("resume/force", True, "an out_dir to resume or replace")
-        out, info, created = None, None, []
+        out, info, created, backup = None, None, [], None
     elif resume:
+        config = with_stored_overrides(config, out_dir)
         out, info = check_resume_dir(out_dir, config, line_method)
         config = with_stored_layout(config, info)
-        created = []
+        created, backup = [], None
     else:
         out = check_out_dir(out_dir, force)
         created = make_parents(out.parent)
-        if out.exists():
-            shutil.rmtree(out)          # --force: checked above to be a run or empty directory
+        backup = None
+        if out.exists():    # --force: checked above to be a run directory or an empty one
+            if any(out.iterdir()):
+                backup = set_aside(out)     # kept until the new run completes
+            else:
+                out.rmdir()
         out.mkdir()
         info = {"format": ck.RUN_FORMAT, "complete": False, "config_name": config.name,
                 "config_fingerprint": ck.config_fingerprint(config), "wheels": config.fleet.wheels,
                 "steps": config.run.n_steps, "shard_wheels": sh.shard_size(config, client),
                 "checkpoint_every": config.run.checkpoint_every, "line_method": line_method,
+                "overrides": dict(config.overrides), "replaces": None if backup is None else backup.name,
                 "fleetwear_version": __version__}
         config = with_stored_layout(config, info)
         ck.write_run_info(out, info)
@@ -303,8 +307,11 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
             umask_permissions(out)
             ck.write_run_info(out, {**info, "complete": True})
             shutil.rmtree(out / ck.CHECKPOINT_DIR, ignore_errors=True)   # the run is final now
+            drop_set_aside(out, info)
     except BaseException:
         if out is not None and not resume and not ck.committed_checkpoints(out):
-            remove_failed(out, created)   # nothing to resume: leave nothing
+            remove_failed(out, [] if backup is not None else created)   # nothing to resume: leave nothing
+            if backup is not None:
+                restore(backup, out)                                   # the replaced run, as it was
         raise
     return result

@@ -366,8 +366,16 @@ def write_summary(summary: dict, path) -> Path:
 
 
 def read_summary(path) -> dict:
-    """Read ``summary.json``."""
-    return json.loads(Path(path).read_text(encoding="utf-8"))
+    """Read ``summary.json``; a file that is not a JSON object is a one-line UserInputError."""
+    from ..errors import UserInputError
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserInputError(str(path), str(exc).splitlines()[0], "a summary written by `fleetwear run` "
+                             "(JSON); rebuild it by removing the file") from None
+    if not isinstance(data, dict):
+        raise UserInputError(str(path), type(data).__name__, "a summary written by `fleetwear run` (a JSON object)")
+    return data
 
 
 def _json_safe(obj):

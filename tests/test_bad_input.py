@@ -1,0 +1,116 @@
+"""Nonsense is refused before any work: one line on stderr, exit code 2, no traceback,
+nothing written (every row of the hostile tester's table, issue 13)."""
+import shutil
+from pathlib import Path
+
+import pytest
+from fleet_cases import SHARD_TOML
+
+import fleetwear
+from fleetwear.cli.main import main
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS = ROOT / "configs" / "calibration-targets.toml"
+CONFIG = ROOT / "configs" / "crh3-fleet.toml"
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    """Two complete run directories (a tiny fleet), and a copy with a corrupt summary.json."""
+    d = tmp_path_factory.mktemp("runs")
+    cfg = fleetwear.load_config(fleetwear.fleet.parse_config(SHARD_TOML, name="shards"), horizon_km=10000)
+    fleetwear.run(cfg, d / "a", progress=False)
+    shutil.copytree(d / "a", d / "b")
+    shutil.copytree(d / "a", d / "corrupt")
+    (d / "corrupt" / "summary.json").write_text("{ not json")
+    return d
+
+
+def rows(runs: Path, work: Path):
+    """(argv, the option or key the one line must name)."""
+    (work / "afile").write_text("a file, not a directory")
+    (work / "outdir").mkdir()
+    deep = work / "deep.toml"
+    deep.write_text(CONFIG.read_text().replace("window_revolutions = 20", "window_revolutions = 1e8"))
+    a, b, bad = str(runs / "a"), str(runs / "b"), str(runs / "corrupt")
+    return [
+        (["stability", "--speed-kmh", "1e308"], "--speed-kmh"),
+        (["stability", "--beta", "1", "--load-kn", "1e308"], "--load-kn"),
+        (["stability", "--beta", "1", "--damping-ratio", "1e308"], "--damping-ratio"),
+        (["hopf", "--vary", "beta", "--from", "1e300"], "--from"),
+        (["simulate", "--speed-kmh", "1e308"], "--speed-kmh"),
+        (["simulate", "--speed-kmh", "300", "--revolutions", "1e9"], "--revolutions"),
+        (["bifurcation", "--vary", "beta", "--from", "0.5", "--to", "1", "--window-s", "1e9",
+          "--out", "b.parquet"], "--window-s"),
+        (["run", str(deep), "--out", "deep"], "run.window_revolutions"),
+        (["bifurcation", "--vary", "beta", "--from", "0.5", "--to", "1", "--points", "100000000",
+          "--out", "b.parquet"], "--points"),
+        (["calibrate", "--targets", str(TARGETS), "--out", "outdir"], "--out"),
+        (["calibrate", "--targets", str(TARGETS), "--out", "/proc/fleetwear-test.toml"], "--out"),
+        (["calibrate", "--targets", str(TARGETS), "--out", "fit.toml", "--seed", "-1"], "--seed"),
+        (["run", str(CONFIG), "--seed", "12345678901234567890123", "--out", "s"], "--seed"),
+        (["run", str(CONFIG), "--out", "/proc/fleetwear-test"], "--out"),
+        (["run", str(CONFIG), "--out", "afile/run"], "--out"),
+        (["paper", "--out", "/proc/fleetwear-test"], "--out"),
+        (["paper", "--out", "afile/paper"], "--out"),
+        (["compare", a, b, "--out", "/proc/fleetwear-test.html"], "--out"),
+        (["compare", a, b, "--out", "afile/cmp.html"], "--out"),
+        (["bifurcation", "--vary", "beta", "--from", "0.5", "--to", "1", "--out", "/proc/b.parquet"], "--out"),
+        (["bifurcation", "--vary", "beta", "--from", "0.5", "--to", "1", "--out", "afile/b.parquet"], "--out"),
+        (["report", bad], "summary.json"),
+        (["compare", a, bad, "--out", "cmp.html"], "summary.json"),
+        (["run", str(CONFIG), "--threads", "100000", "--out", "t"], "--threads"),
+        (["run", str(CONFIG), "--workers", "1000", "--out", "w"], "--workers"),
+        (["run", str(CONFIG), "--wheels", "100000000", "--out", "n"], "--wheels"),
+        (["run", str(CONFIG), "--wheels", "5000000", "--out", "n"], "--yes"),
+        (["run", str(CONFIG), "--horizon-km", "1e308", "--out", "h"], "--horizon-km"),
+        (["run", str(CONFIG), "--out", ""], "--out"),
+    ]
+
+
+N_ROWS = 29
+
+
+def test_the_table_is_complete(two_runs, tmp_path):
+    assert len(rows(two_runs, tmp_path)) == N_ROWS
+
+
+@pytest.mark.parametrize("row", range(N_ROWS))
+def test_refused_in_one_line_with_exit_2_and_nothing_written(two_runs, tmp_path, monkeypatch, capsys, row):
+    work = tmp_path / "work"
+    work.mkdir()
+    argv, needle = rows(two_runs, work)[row]
+    monkeypatch.chdir(work)
+    before = sorted(p.relative_to(work) for p in work.rglob("*"))
+    runs_before = sorted((p.relative_to(two_runs), p.stat().st_mtime_ns) for p in two_runs.rglob("*"))
+    try:
+        rc = main(argv)
+    except SystemExit as exc:           # argparse's own one-line errors
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2, (argv, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert needle in lines[0], (needle, lines[0])
+    assert sorted(p.relative_to(work) for p in work.rglob("*")) == before      # nothing written
+    assert sorted((p.relative_to(two_runs), p.stat().st_mtime_ns) for p in two_runs.rglob("*")) == runs_before
+
+
+def test_an_environment_error_is_one_line_and_a_bug_says_so(monkeypatch, capsys):
+    from fleetwear.cli import main as cli_main
+
+    def disk_full(args):
+        raise OSError(28, "No space left on device", "/data/run/part.parquet")
+    monkeypatch.setitem(cli_main.COMMANDS, "stability",
+                        cli_main.COMMANDS["stability"].__class__("stability", "", lambda p: None, disk_full))
+    assert main(["stability"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "part.parquet" in err
+
+    def bug(args):
+        raise ZeroDivisionError("oops")
+    monkeypatch.setitem(cli_main.COMMANDS, "stability",
+                        cli_main.COMMANDS["stability"].__class__("stability", "", lambda p: None, bug))
+    assert main(["stability"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error" in err and "report" in err

@@ -1,0 +1,155 @@
+"""No data is lost (docs/reliability.md): --force replaces only a run, a failed replacement
+keeps the old run, the demo writes its own directory, a config name stays one path part,
+and the files get the umask's permissions."""
+import hashlib
+import json
+import os
+import stat
+
+import pytest
+from fleet_cases import SHARD_TOML
+
+import fleetwear
+from fleetwear.cli.main import build_parser, main
+from fleetwear.errors import UserInputError
+from fleetwear.fleet import checkpoint as ck
+from fleetwear.fleet import parse_config
+from fleetwear.fleet import simulate as sim
+from fleetwear.fleet import stepper
+
+pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs")
+
+
+def digest(run_dir) -> dict:
+    """sha256 of every file under ``run_dir``, by relative path."""
+    return {str(p.relative_to(run_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(run_dir.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return parse_config(SHARD_TOML.replace("horizon_km = 40000.0", "horizon_km = 20000.0"), name="safety")
+
+
+@pytest.fixture(scope="module")
+def good_run(tmp_path_factory, cfg):
+    out = tmp_path_factory.mktemp("safety") / "good"
+    fleetwear.run(cfg, out, progress=False)
+    return out
+
+
+def test_force_refuses_a_directory_with_files_a_run_does_not_write(tmp_path, cfg, good_run, capsys):
+    """A directory with a user's files next to a run.json, even a genuine one, is refused."""
+    d = tmp_path / "thesis"
+    d.mkdir()
+    (d / "thesis.tex").write_text("months of work")
+    (d / "run.json").write_text('{"complete": true}')      # not a fleetwear run record
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    rc = main(["run", str(toml), "--out", str(d), "--force", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "refusing" in err and "Traceback" not in err
+    assert sorted(p.name for p in d.iterdir()) == ["run.json", "thesis.tex"]
+    assert (d / "thesis.tex").read_text() == "months of work"
+    # a real run record does not make the user's file fair game either
+    copy = tmp_path / "run-plus-notes"
+    import shutil
+    shutil.copytree(good_run, copy)
+    (copy / "notes.md").write_text("mine")
+    rc = main(["run", str(toml), "--out", str(copy), "--force", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "notes.md" in err
+    assert digest(copy) == {**digest(good_run), "notes.md": hashlib.sha256(b"mine").hexdigest()}
+
+
+@pytest.mark.parametrize("failure", [MemoryError, KeyboardInterrupt])
+def test_a_failed_replacement_keeps_the_old_run(tmp_path, cfg, good_run, monkeypatch, failure):
+    import shutil
+    out = tmp_path / "run"
+    shutil.copytree(good_run, out)
+    before = digest(out)
+
+    def boom(step, wheel_id, profiles):
+        raise failure()
+    monkeypatch.setattr(stepper, "STEP_HOOK", boom)    # fails in the first step: no checkpoint yet
+    with pytest.raises(failure):
+        fleetwear.run(cfg.with_overrides(seed=99), out, progress=False, force=True)
+    assert digest(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]        # nothing set aside left
+
+
+def test_an_interrupted_replacement_after_a_checkpoint_resumes_and_then_drops_the_old_run(
+        tmp_path, cfg, good_run, monkeypatch, capsys):
+    import shutil
+    out = tmp_path / "run"
+    shutil.copytree(good_run, out)
+    before = digest(out)
+
+    def stop(step, wheel_id, profiles):
+        if step == 1:                                   # checkpoint_every = 1: step 0 is kept
+            raise KeyboardInterrupt()
+    monkeypatch.setattr(stepper, "STEP_HOOK", stop)
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    rc = main(["run", str(toml), "--out", str(out), "--force", "--no-progress", "--wheels", "12"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "--resume" in err and "1 of 2 steps" in err, err
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith(".run.replaced-")]
+    assert len(aside) == 1 and digest(aside[0]) == before            # the old run, intact
+    assert ck.read_run_info(out)["overrides"] == {"fleet.wheels": 12}
+    monkeypatch.setattr(stepper, "STEP_HOOK", None)
+    # --resume needs no repeated --wheels: the overrides are in run.json
+    rc = main(["run", str(toml), "--out", str(out), "--resume", "--no-progress", "--json"])
+    assert rc == 0, capsys.readouterr().err
+    assert json.loads(capsys.readouterr().out)["wheels"] == 12
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "safety.toml"]   # set-aside dropped
+
+
+def test_interrupt_before_the_first_checkpoint_says_nothing_was_kept(tmp_path, cfg, monkeypatch, capsys):
+    def stop(step, wheel_id, profiles):
+        raise KeyboardInterrupt()
+    monkeypatch.setattr(stepper, "STEP_HOOK", stop)
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    rc = main(["run", str(toml), "--out", str(tmp_path / "new"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "nothing could be kept" in err
+    assert not (tmp_path / "new").exists()
+
+
+def test_demo_writes_its_own_directory():
+    demo = build_parser().parse_args(["demo"])
+    assert os.path.normpath(demo.out) == os.path.join("reports", "demo")
+    # the fleet part goes to <out>/<config name>, never reports/<config name> of `fleetwear run`
+    from fleetwear.cli.fleet_commands import DEFAULT_REPORTS_DIR
+    assert os.path.normpath(os.path.join(demo.out, "crh3-fleet")) != str(DEFAULT_REPORTS_DIR / "crh3-fleet")
+
+
+@pytest.mark.parametrize("name", ["../../../tmp/x", "a/b", "..", ".hidden", "x\\y"])
+def test_a_config_name_is_one_path_part(name):
+    with pytest.raises(UserInputError, match="^name: .*one path part"):
+        parse_config(f"name = {json.dumps(name)}\n" + SHARD_TOML.split("\n", 1)[1])
+
+
+def test_outputs_honour_the_umask(tmp_path, cfg):
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "run"
+        fleetwear.run(cfg, out, progress=False)
+    finally:
+        os.umask(old)
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert any(p.suffix == ".parquet" and "shard=" in str(p) for p in files)
+    modes = {str(p.relative_to(out)): stat.S_IMODE(p.stat().st_mode) for p in files}
+    assert set(modes.values()) == {0o644}, modes
+
+
+def test_out_must_be_a_directory_name(tmp_path, cfg, capsys):
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    (tmp_path / "afile").write_text("x")
+    for out in ("", str(tmp_path / "afile" / "run")):
+        rc = main(["run", str(toml), "--out", out, "--no-progress"])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and "--out" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "safety.toml"]
