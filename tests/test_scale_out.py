@@ -50,7 +50,7 @@ def test_shard_sizes_give_identical_rows(cfg, reference, tmp_path):
         assert s["shards"] == -(-N_WHEELS // size)
         assert len(list((out / "lifecycle.parquet").iterdir())) == s["shards"]
         # a part per shard and checkpoint interval (checkpoint_every = 1)
-        assert len(list((out / "lifecycle.parquet" / "shard=00000").iterdir())) == N_STEPS
+        assert len(list((out / "lifecycle.parquet" / "shard=0").iterdir())) == N_STEPS
         assert_same_rows(reference, out)
     assert sorted_table(reference, "lifecycle").num_rows == N_WHEELS * N_STEPS
 

@@ -4,7 +4,7 @@ A run directory holds, while it runs and after it is interrupted::
 
     run.json                          {"complete": false, ...}: see RUN_FILE
     checkpoints/shard-00003.npz       the state of shard 3 after its last committed part
-    lifecycle.parquet/shard=00003/part-000010.parquet   steps 10 .. 10+K-1 of shard 3
+    lifecycle.parquet/shard=3/part-000010.parquet       steps 10 .. 10+K-1 of shard 3
     events.parquet/...  profiles.parquet/...            the same layout
 
 A shard's checkpoint is the **commit point** of its parts: it is written (to a temporary

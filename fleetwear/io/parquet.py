@@ -13,32 +13,44 @@ ends without an exception: a run that fails leaves no half-written file (and an 
 file at ``path`` untouched).
 
 A fleet run writes each table as a **partitioned dataset**: a directory
-``lifecycle.parquet/`` holding ``shard=KKKKK/part-SSSSSS.parquet`` (shard K, steps from S;
-:func:`part_path`), every part written by its own :class:`LifecycleWriter`. pandas and
-pyarrow read the directory like a single file (``pd.read_parquet(path)``,
-``pq.read_table(path)``; they add the hive partition column ``shard``);
-:func:`read_table` reads a file or a dataset in shard-then-step order, checking that
-every part is a readable fleetwear file of the expected columns, without the ``shard``
-column. Hidden files (``.part-*.tmp`` being written) are ignored by all of them.
+``lifecycle.parquet/`` holding ``shard=K/part-SSSSSS.parquet`` (shard K, not zero-padded, so
+that every hive reader, duckdb included, gets an integer ``shard``; steps from S;
+:mod:`fleetwear.io.layout`, which also reads the padded ``shard=00000`` of older runs),
+every part written by its own :class:`LifecycleWriter`. pandas and pyarrow read the
+directory like a single file (``pd.read_parquet(path)``, ``pq.read_table(path)``; they add
+the hive partition column ``shard``), duckdb with ``read_parquet('DIR/*/*.parquet',
+hive_partitioning = true)``, polars with ``pl.read_parquet(DIR)``; :func:`read_table` reads
+a file or a dataset in shard-then-step order, checking that every part is a readable
+fleetwear file of the expected columns, without the ``shard`` column. Hidden files
+(``.part-*.tmp`` being written) are ignored by all of them.
 
 File metadata (key-value, UTF-8 strings): ``fleetwear.config`` (the fleet TOML text),
-``fleetwear.version``, ``fleetwear.seed`` and whatever else the caller passes. Read it
-back with :func:`read_metadata`.
+``fleetwear.version``, ``fleetwear.seed``, for the fleet tables ``fleetwear.columns`` (JSON:
+each column's unit and meaning, what the elements of the array columns are, when it is
+null; :func:`fleetwear.io.schema.column_descriptions`) and whatever else the caller passes.
+Read it back with :func:`read_metadata`.
+
+Nulls: only ``frequency_hz`` and ``dominant_order`` of the lifecycle table are nullable,
+null exactly where ``self_excited`` is false (:mod:`fleetwear.io.schema`, *Nulls*).
+:func:`to_table` writes a NaN given for a nullable column as null (no NaN in those
+columns of a file); a null in any other column is an error.
 
 Columns (units in the names; ``level`` is dB re 1 µm, EN 15610 / ISO 3095)
 -------------------------------------------------------------------------
 lifecycle: ``wheel_id`` int32, ``step`` int32 (0-based mileage step), ``distance_km``
 (total distance of the wheel, including earlier reprofiling cycles),
-``distance_since_reprofile_km``, ``diameter_mm``, ``speed_kmh``, ``load_kn``,
-``damping_ratio`` float64, ``self_excited`` bool, ``frequency_hz`` (NaN when not
-self-excited), ``dominant_order`` int16, ``polygon_amplitude_um``, ``polygon_level_db``,
-``mean_wear_mm`` (mean radial wear in the step) float64, ``event`` dictionary
-(:data:`EVENT_VALUES`), ``order_levels_db`` fixed-size list<float32>[40] (orders 1-40),
+``distance_since_reprofile_km``, ``diameter_mm``, ``speed_kmh``, ``load_kn`` (kN; the
+config's ``fleet.load_n`` is in N), ``damping_ratio`` float64, ``self_excited`` bool,
+``frequency_hz`` float64 (null when not self-excited), ``dominant_order`` int16 (null when
+not self-excited), ``polygon_amplitude_um``, ``polygon_level_db``, ``mean_wear_mm`` (mean
+radial wear in the step) float64, ``event`` dictionary (:data:`EVENT_VALUES`),
+``order_levels_db`` fixed-size list<float32>[40] (element i is the level of order i + 1),
 ``status`` dictionary (:data:`STATUS_VALUES`: ``ok``, or ``nonfinite`` for a wheel whose
-state went NaN/inf; its measured columns are NaN from then on), ``locked`` bool (the step's
-last window: the self-excited line sat on a multiple of the rotation frequency), ``windows``
-int16 (dynamics windows the step took: the closed loop subdivides a step where the profile
-changes fast; :mod:`fleetwear.analysis.growth`).
+state went NaN/inf; its measured columns are NaN from then on, ``frequency_hz`` and
+``dominant_order`` null), ``locked`` bool (the step's last window: the self-excited line
+sat on a multiple of the rotation frequency), ``windows`` int16 (dynamics windows the step
+took: the closed loop subdivides a step where the profile changes fast;
+:mod:`fleetwear.analysis.growth`).
 
 events: ``wheel_id`` int32, ``step`` int32, ``distance_km`` float64, ``event`` dictionary,
 ``diameter_before_mm``, ``diameter_after_mm``, ``polygon_level_db`` float64, ``reason``
@@ -56,9 +68,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .atomic import replacing
+from .layout import dataset_files, part_first_step, part_path, part_shard, shard_dir  # noqa: F401
 
-from .schema import (EVENT_VALUES, EVENTS_SCHEMA, LIFECYCLE_SCHEMA, N_ORDER_LEVELS,  # noqa: F401
-                     REASON_VALUES, STATUS_VALUES, WHEELS_SCHEMA, EventCode, ReasonCode, StatusCode, _f)
+from .schema import (COLUMNS_KEY, EVENT_VALUES, EVENTS_SCHEMA, LIFECYCLE_SCHEMA,  # noqa: F401
+                     N_ORDER_LEVELS, REASON_VALUES, STATUS_VALUES, WHEELS_SCHEMA, EventCode, ReasonCode,
+                     StatusCode, _f, columns_metadata)
 from .schema import DICTIONARIES as _DICTIONARIES
 
 _DEFAULT_CODES = {"status": int(StatusCode.OK)}   # columns a writer may leave out, with the code they get
@@ -68,12 +82,16 @@ REQUIRED_METADATA = ("fleetwear.config", "fleetwear.seed")
 
 
 def _column(field: pa.Field, values, n_rows: int | None) -> pa.Array:
-    """Convert one column to ``field.type``, strictly (no silent overflow, no nulls)."""
+    """Convert one column to ``field.type``, strictly (no silent overflow, no nulls in a
+    non-nullable column; in a nullable one NaN and masked entries become nulls)."""
     name, t = field.name, field.type
     if isinstance(values, (pa.Array, pa.ChunkedArray)):
         arr = values.combine_chunks() if isinstance(values, pa.ChunkedArray) else values
         if not arr.type.equals(t):
             arr = arr.cast(t)
+        if field.nullable and pa.types.is_floating(t):
+            import pyarrow.compute as pc
+            arr = pc.if_else(pc.is_nan(arr), pa.scalar(None, t), arr)   # NaN -> null, nulls kept
     elif pa.types.is_dictionary(t):
         dictionary = _DICTIONARIES[name]
         v = np.asarray(values)
@@ -97,18 +115,27 @@ def _column(field: pa.Field, values, n_rows: int | None) -> pa.Array:
             raise ValueError(f"column {name!r}: shape {v.shape}, expected (rows, {size})")
         arr = pa.FixedSizeListArray.from_arrays(pa.array(v.ravel(), type=t.value_type), size)
     else:
-        v = np.asarray(values)
+        mask = np.ma.getmaskarray(values) if np.ma.isMaskedArray(values) else None
+        v = np.asarray(np.ma.getdata(values))
         if v.ndim != 1:
             raise ValueError(f"column {name!r}: shape {v.shape}, expected (rows,)")
+        if field.nullable and v.dtype.kind == "f":
+            mask = np.isnan(v) if mask is None else mask | np.isnan(v)   # NaN is written as null
+        if mask is not None:
+            if mask.shape != v.shape:
+                raise ValueError(f"column {name!r}: mask of shape {mask.shape}, expected {v.shape}")
+            if not mask.any():
+                mask = None
         if pa.types.is_integer(t) and v.dtype.kind == "f":
-            if not np.all(np.isfinite(v) & (v == np.round(v))):
+            given = v if mask is None else v[~mask]
+            if not np.all(np.isfinite(given) & (given == np.round(given))):
                 raise ValueError(f"column {name!r}: non-integer values for {t}")
-            v = v.astype(np.int64)
+            v = v.astype(np.int64) if mask is None else np.where(mask, 0, v).astype(np.int64)
         try:
-            arr = pa.array(v, type=t)  # safe cast: overflow raises
+            arr = pa.array(v, type=t, mask=mask)  # safe cast: overflow raises
         except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
             raise ValueError(f"column {name!r}: {exc}") from None
-    if arr.null_count:
+    if arr.null_count and not field.nullable:
         raise ValueError(f"column {name!r}: {arr.null_count} nulls in a non-nullable column")
     if n_rows is not None and len(arr) != n_rows:
         raise ValueError(f"column {name!r}: {len(arr)} rows, expected {n_rows} like the first column")
@@ -121,7 +148,11 @@ def to_table(columns: dict, schema: pa.Schema) -> pa.Table:
     Every schema column must be present and no other. ``event``/``reason`` take strings
     or integer codes into :data:`EVENT_VALUES` / :data:`REASON_VALUES`; ``order_levels_db``
     takes a (rows, 40) array. ``status``, ``locked`` and ``windows`` may be left out: every row
-    is then ``"ok"``, not locked, one window.
+    is then ``"ok"``, not locked, one window. A nullable column (``frequency_hz``,
+    ``dominant_order``) takes nulls as NaN (in a float array, even for the int16
+    ``dominant_order``: what pandas reads back), as masked entries of a
+    :class:`numpy.ma.MaskedArray` or as nulls of a pyarrow array; a NaN is always written as
+    null there. Nulls in any other column raise :class:`ValueError`.
     """
     columns = dict(columns)
     n_first = len(next(iter(columns.values()))) if columns else 0
@@ -171,7 +202,10 @@ class TableWriter:
         File metadata; str values are stored as they are, bytes raw, anything else as
         JSON. Merged over ``config.parquet_metadata()``; ``fleetwear.version`` is always
         set. ``fleetwear.config`` and ``fleetwear.seed`` are required (from ``config`` or
-        here).
+        here). ``fleetwear.columns`` (:data:`~fleetwear.io.schema.COLUMNS_KEY`, the column
+        descriptions) is added for a fleet table's schema
+        (:func:`~fleetwear.io.schema.columns_metadata`) unless given here; pass it here
+        (a dict is stored as JSON) to describe the columns of another schema.
     config : FleetConfig, optional
         Supplies ``fleetwear.config`` (the TOML text), ``fleetwear.seed`` and the rest of
         its :meth:`~fleetwear.fleet.FleetConfig.parquet_metadata`.
@@ -194,6 +228,8 @@ class TableWriter:
         merged = dict(config.parquet_metadata()) if config is not None else {}
         merged.update(metadata or {})
         merged["fleetwear.version"] = __version__
+        if COLUMNS_KEY not in merged:
+            merged.update(columns_metadata(schema))   # {} for a schema that is not a fleet table's
         missing = [k for k in REQUIRED_METADATA if k not in merged]
         if missing:
             raise ValueError(f"TableWriter needs the metadata {missing} (pass config=... or "
@@ -267,29 +303,6 @@ def read_metadata(path) -> dict:
         except ValueError:
             pass
     return out
-
-
-# -- datasets ----------------------------------------------------------------------------
-
-def part_path(dataset_dir, shard: int, first_step: int) -> Path:
-    """``dataset_dir/shard=KKKKK/part-SSSSSS.parquet``: the part of shard ``shard`` that
-    starts at step ``first_step`` (zero-padded, so the names sort in shard and step order)."""
-    return Path(dataset_dir) / f"shard={int(shard):05d}" / f"part-{int(first_step):06d}.parquet"
-
-
-def part_first_step(path) -> int:
-    """The first step of a part file named by :func:`part_path`."""
-    return int(Path(path).stem.split("-", 1)[1])
-
-
-def dataset_files(path) -> list[Path]:
-    """The part files of a dataset directory in shard then step order (hidden files and
-    anything not named ``part-*.parquet`` left out); ``[path]`` for a single file."""
-    path = Path(path)
-    if not path.is_dir():
-        return [path]
-    return sorted(p for p in path.glob("shard=*/part-*.parquet")
-                  if p.is_file() and not p.name.startswith("."))
 
 
 def _bad_file(path, got: str, what: str):

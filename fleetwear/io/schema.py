@@ -13,9 +13,41 @@ The codes of the ``event``, ``reason`` and ``status`` columns are :class:`EventC
 :class:`ReasonCode` and :class:`StatusCode`; their names, lower-cased, are the strings
 stored in the Parquet dictionaries (``EVENT_VALUES`` etc. are derived from them, so the
 two cannot drift apart).
+
+Nulls
+-----
+Two columns are nullable, both of the lifecycle table, both null exactly where
+``self_excited`` is false (a wheel-step whose last window did not vibrate, and every row
+of a ``nonfinite`` wheel, which is never self-excited):
+
+* ``frequency_hz`` – the creep-force line f1 exists only for a self-excited wheel. A NaN
+  handed to a nullable float column is written as null, so no file holds a NaN there
+  (SQL ``max()`` in duckdb would return NaN otherwise); pandas reads the nulls back as NaN.
+* ``dominant_order`` – the profile's largest order in 10-40, given only where the wheel
+  vibrates: the order the self-excited vibration wears in, the one the field check and the
+  report's order maps use (they take the self-excited rows). Where nothing vibrates,
+  ``polygon_amplitude_um`` still gives the largest amplitude in 10-40. pandas reads the
+  int16 column with nulls as float64 (NaN), polars and duckdb as a nullable integer.
+
+Every other column of every table is non-nullable. ``polygon_amplitude_um``,
+``polygon_level_db`` and ``order_levels_db`` describe the profile, which exists whether
+or not the wheel vibrates, so they are always given; they, ``diameter_mm`` and
+``mean_wear_mm`` hold NaN in the rows of a ``nonfinite`` wheel (its state is lost), and
+only there.
+
+Units
+-----
+Units are in the column names (``_km``, ``_mm``, ``_um`` µm, ``_kmh`` km/h, ``_kn`` kN,
+``_hz``, ``_db`` dB re 1 µm; no suffix: dimensionless). The tables give the wheel load in
+kN (``load_kn``, in the lifecycle table and ``wheels.parquet`` alike) while the config
+draws it in N (``fleet.load_n``, ``fleet.car_load_n``): ``load_kn = load_n / 1000``, the
+same draw. :func:`column_descriptions` gives each column's unit and meaning;
+:class:`~fleetwear.io.parquet.TableWriter` stores them in the file metadata
+(:data:`COLUMNS_KEY`), so that other tools can read what the array columns hold.
 """
 from __future__ import annotations
 
+import json
 from enum import IntEnum
 
 import pyarrow as pa
@@ -74,6 +106,11 @@ def _f(name, type_):
     return pa.field(name, type_, nullable=False)
 
 
+def _null(name, type_):
+    """A nullable field (see *Nulls* in the module docstring)."""
+    return pa.field(name, type_, nullable=True)
+
+
 LIFECYCLE_SCHEMA = pa.schema([
     _f("wheel_id", pa.int32()),
     _f("step", pa.int32()),
@@ -84,8 +121,8 @@ LIFECYCLE_SCHEMA = pa.schema([
     _f("load_kn", pa.float64()),
     _f("damping_ratio", pa.float64()),
     _f("self_excited", pa.bool_()),
-    _f("frequency_hz", pa.float64()),
-    _f("dominant_order", pa.int16()),
+    _null("frequency_hz", pa.float64()),       # null: not self-excited
+    _null("dominant_order", pa.int16()),       # null: not self-excited
     _f("polygon_amplitude_um", pa.float64()),
     _f("polygon_level_db", pa.float64()),
     _f("mean_wear_mm", pa.float64()),
@@ -95,7 +132,8 @@ LIFECYCLE_SCHEMA = pa.schema([
     _f("locked", pa.bool_()),
     _f("windows", pa.int16()),
 ])
-"""One row per wheel and step."""
+"""One row per wheel and step (``frequency_hz`` and ``dominant_order`` null where not
+self-excited)."""
 
 EVENTS_SCHEMA = pa.schema([
     _f("wheel_id", pa.int32()),
@@ -121,7 +159,8 @@ WHEELS_SCHEMA = pa.schema([
     _f("damping_ratio", pa.float64()),
 ])
 """The sampled fleet (``wheels.parquet``): one row per wheel position, as drawn at the start
-of the run (``diameter_mm`` is the initial diameter, ``route`` the trainset's route name)."""
+of the run (``diameter_mm`` is the initial diameter, ``route`` the trainset's route name,
+``load_kn`` the wheel load in kN like the lifecycle table's: ``fleet.load_n`` [N] / 1000)."""
 
 
 def profiles_schema(n_bins: int = N_PROFILE_BINS) -> pa.Schema:
@@ -140,3 +179,106 @@ def profiles_schema(n_bins: int = N_PROFILE_BINS) -> pa.Schema:
 
 PROFILES_SCHEMA = profiles_schema(N_PROFILE_BINS)
 """One row per sampled wheel and step; ``deviation_um`` has K = 512 samples."""
+
+
+# -- column descriptions (file metadata) ---------------------------------------------------
+
+COLUMNS_KEY = "fleetwear.columns"
+"""File metadata key of :func:`columns_metadata`: JSON ``{column: {"unit", "description"
+[, "null"]}}`` (``unit`` "-" for a dimensionless column, "" for ids, flags and labels)."""
+
+_LEVEL = "dB re 1 µm"
+_SHARED = {
+    "wheel_id": ("", "wheel position, 0 .. fleet.wheels - 1 (the key of wheels.parquet)"),
+    "step": ("", "0-based mileage step of run.step_km; the row is the state at the end of the step"),
+    "distance_km": ("km", "distance run by the wheel since the start of the run or its "
+                          "installation in the run"),
+}
+_LIFECYCLE = {
+    **_SHARED,
+    "distance_since_reprofile_km": ("km", "distance since the last reprofiling or replacement"),
+    "diameter_mm": ("mm", "mean diameter 2 r̄ at the end of the step, after maintenance; NaN for a "
+                          "nonfinite wheel"),
+    "speed_kmh": ("km/h", "train speed of the step"),
+    "load_kn": ("kN", "static wheel load P0 (the config's fleet.load_n, drawn in N, / 1000)"),
+    "damping_ratio": ("-", "modal damping ratio ξ of the wheel"),
+    "self_excited": ("", "the step's last dynamics window vibrated (a sustained self-excited line)"),
+    "frequency_hz": ("Hz", "creep-force line f1 of the step's last window"),
+    "dominant_order": ("-", "largest order of the profile in 10..40 (the order the vibration wears in)"),
+    "polygon_amplitude_um": ("µm", "amplitude of the profile's largest order in 10..40 (given whether "
+                                   "or not self-excited); NaN for a nonfinite wheel"),
+    "polygon_level_db": (_LEVEL, "level 20 lg(A/√2 / 1 µm) of polygon_amplitude_um (EN 15610); NaN for a "
+                                 "nonfinite wheel"),
+    "mean_wear_mm": ("mm", "mean radial wear in the step; NaN for a nonfinite wheel"),
+    "event": ("", "maintenance at the end of the step: " + ", ".join(EVENT_VALUES)),
+    "order_levels_db": (_LEVEL, f"{N_ORDER_LEVELS} levels of the profile's orders: element i (0-based) "
+                                f"is the level of order i+1 [{_LEVEL}], i = 0..{N_ORDER_LEVELS - 1}; "
+                                "-100 for an order of zero amplitude; NaN for a nonfinite wheel"),
+    "status": ("", "ok, or nonfinite: the wheel's state went NaN/inf; frozen from that step on"),
+    "locked": ("", "the self-excited line sat on a multiple of the rotation frequency (last window)"),
+    "windows": ("-", "dynamics windows the step took"),
+}
+_NULL_NOT_SE = "null where self_excited is false (every row of a nonfinite wheel included)"
+_NULLS = {"frequency_hz": _NULL_NOT_SE, "dominant_order": _NULL_NOT_SE}
+_EVENTS = {
+    **_SHARED,
+    "step": ("", "0-based mileage step at whose end the wheel was maintained"),
+    "event": ("", "reprofile or replace"),
+    "diameter_before_mm": ("mm", "mean diameter before the cut or replacement"),
+    "diameter_after_mm": ("mm", "mean diameter after it"),
+    "distance_km": ("km", "distance run by the wheel at the event (before a replacement resets it)"),
+    "polygon_level_db": (_LEVEL, "level of the profile's largest order in 10..40 before the cut"),
+    "reason": ("", "why: " + ", ".join(REASON_VALUES)),
+}
+_WHEELS = {
+    "wheel_id": _SHARED["wheel_id"],
+    "trainset": ("", "trainset id, wheel_id // wheels per trainset"),
+    "car": ("", "car of the trainset, 0-based"),
+    "position": ("", "wheel position within the car, 0-based"),
+    "route": ("", "the trainset's route (a key of operation.routes)"),
+    "daily_km": ("km/day", "distance the trainset runs per day (drawn from operation.daily_km)"),
+    "diameter_mm": ("mm", "initial diameter, as drawn from fleet.initial_diameter_mm"),
+    "load_kn": ("kN", "static wheel load P0 as drawn from fleet.load_n (and fleet.car_load_n) [N], "
+                      "/ 1000; equal to the lifecycle table's load_kn"),
+    "damping_ratio": ("-", "modal damping ratio ξ, as drawn from fleet.damping_ratio"),
+}
+
+
+def _profiles(k: int) -> dict:
+    return {
+        **_SHARED,
+        "diameter_mm": ("mm", "mean diameter 2 r̄ at the end of the step"),
+        "deviation_um": ("µm", f"{k} samples of r(θ) − r̄ [µm] at θ_k = 2πk/{k}, k = 0..{k - 1}, in the "
+                               "wheel-fixed frame, mean removed; NaN for a nonfinite wheel"),
+    }
+
+
+def column_descriptions(schema: pa.Schema) -> dict[str, dict] | None:
+    """``{column: {"unit", "description"[, "null"]}}`` for a fleet table's schema
+    (:data:`LIFECYCLE_SCHEMA`, :data:`EVENTS_SCHEMA`, :data:`WHEELS_SCHEMA` or a
+    :func:`profiles_schema`, compared without metadata); None for any other schema."""
+    table = None
+    for known, described in ((LIFECYCLE_SCHEMA, _LIFECYCLE), (EVENTS_SCHEMA, _EVENTS),
+                             (WHEELS_SCHEMA, _WHEELS)):
+        if schema.equals(known, check_metadata=False):
+            table = described
+    if table is None and schema.names == PROFILES_SCHEMA.names:
+        k = schema.field("deviation_um").type
+        if pa.types.is_fixed_size_list(k) and schema.equals(profiles_schema(k.list_size), check_metadata=False):
+            table = _profiles(k.list_size)
+    if table is None:
+        return None
+    out = {}
+    for f in schema:
+        unit, text = table[f.name]
+        out[f.name] = {"unit": unit, "description": text}
+        if f.nullable:
+            out[f.name]["null"] = _NULLS[f.name]
+    return out
+
+
+def columns_metadata(schema: pa.Schema) -> dict[str, str]:
+    """``{COLUMNS_KEY: JSON of column_descriptions(schema)}`` (UTF-8, not ASCII-escaped), or
+    ``{}`` for a schema that is not a fleet table's."""
+    desc = column_descriptions(schema)
+    return {} if desc is None else {COLUMNS_KEY: json.dumps(desc, ensure_ascii=False)}
