@@ -12,6 +12,13 @@ another size gave other rows). Off, every lane rounds alike; it cost nothing mea
 (603 against 527 wheel-s/s plain, 333 against 327 with a load profile and tapered bins, 4096
 wheels, 2 threads). The CPU thread count comes from the argument, else the environment
 variable ``FLEETWEAR_THREADS``, else all cores.
+
+Console programs (the ``fleetwear`` command, ``python -m fleetwear.bench``) call
+:func:`console` before they point ``sys.stdout`` at stderr: Taichi decides on import
+(``taichi/lang/shell.py``) that a ``sys.stdout`` other than ``sys.__stdout__`` means a
+graphical shell (Jupyter, IDLE), logs "Graphical python shell detected, using wrapped
+sys.stdout" and buffers kernel ``print`` output in Python. Its banners are Python prints and
+still go where ``sys.stdout`` points.
 """
 from __future__ import annotations
 
@@ -19,9 +26,20 @@ import os
 import threading
 
 ENV_THREADS = "FLEETWEAR_THREADS"
+ENV_PYBUF = "TI_ENABLE_PYBUF"
+"""Taichi's switch for its graphical-shell print buffer, read once when Taichi is imported."""
 
 _lock = threading.Lock()
 _active: dict | None = None  # {"arch": str, "threads": int} once initialised
+
+
+def console() -> None:
+    """Tell Taichi, before it is imported, that this process is a console program, so that a
+    redirected ``sys.stdout`` is not taken for a graphical shell (no "Graphical python shell
+    detected" line, no buffer popped after every kernel call). fleetwear's kernels print
+    nothing; a kernel ``print`` would go to the process's stdout. ``$TI_ENABLE_PYBUF``, when
+    set, wins. Without effect once Taichi is imported."""
+    os.environ.setdefault(ENV_PYBUF, "0")
 
 
 def _requested_threads(threads) -> int:

@@ -126,7 +126,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
                   repeats=5, numpy_repeats=5, radau_wheels=2, radau_duration_s=0.01,
                   accuracy_speeds_kmh=ACCURACY_SPEEDS_KMH, accuracy_duration_s=0.06, threads=None,
                   lanes=16, interleave=4, log=None, wear_window_s=WEAR_WINDOW_S, wear_slots=None,
-                  growth_wheels=GROWTH_WHEELS) -> dict:
+                  growth_wheels=GROWTH_WHEELS, progress=False) -> dict:
     """Time the Taichi, NumPy and SciPy-Radau engines; returns the dict that :func:`main` prints.
 
     Parameters
@@ -142,15 +142,23 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     threads : Taichi CPU threads (default: ``$FLEETWEAR_THREADS`` or all cores)
     lanes, interleave : block shape of the Taichi kernel
     log : callable for progress lines (e.g. ``print`` to stderr), or None
+    progress : a bar of the cases done (the accuracy sample, each size, Radau, wear, growth)
+        on stderr when it is a terminal
     """
     from . import _taichi
+    from .analysis.paper import progress_bar
     _taichi.init(threads)
     from .engine.batch import EngineState, WheelBatch
     from .engine.numpy_reference import NumpyEngine
     from .engine.scipy_reference import RadauReference
     from .engine.taichi_engine import TaichiEngine
 
-    say = log or (lambda *a: None)
+    bar = progress_bar(len(sizes) + 4, "bench", "case", progress)
+
+    def say(*a):
+        if log:
+            with bar.external_write_mode(file=sys.stderr):  # the line above the bar
+                log(*a)
     load_before = os.getloadavg()[0]
     p = load_preset(preset)
     tengine = TaichiEngine(p, dt_s=dt_s, lanes=lanes, interleave=interleave)
@@ -166,6 +174,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
         r = eng.run(acc_batch, acc_state, accuracy_duration_s, record_every=2, record=("x",))
         errors[name] = float(np.max(np.abs(r.amplitude_m / ref.amplitude_m - 1.0)))
         freq_errors[name] = float(np.max(np.abs(r.frequency_hz() / ref.frequency_hz() - 1.0)))
+    bar.update()
 
     rows = []
     rates = {}
@@ -187,6 +196,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
             rows.append({"wheels": int(n), "engine": eng,
                          "wheel_seconds_per_second": _rounded(rates[(eng, n)]),
                          "max_rel_error": _rounded(errors[eng], 3)})
+        bar.update()
 
     # Radau: one wheel per solve, as it would be used on its own
     batch, state = _fleet(p, max(radau_wheels, 1) * 8)
@@ -201,6 +211,7 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
     say(f"scipy  {len(pick)} wheels: {rates['scipy']:.4g} wheel-s/s")
     rows.append({"wheels": int(len(pick)), "engine": "scipy",
                  "wheel_seconds_per_second": _rounded(rates["scipy"]), "max_rel_error": 0.0})
+    bar.update()
 
     ref_n = 4096 if 4096 in sizes else sizes[min(len(sizes) - 1, 1)]
     # wear accumulation: a fleet-like window with and without the creep force binned by wheel angle
@@ -219,11 +230,14 @@ def run_benchmark(sizes=(1024, 4096, 16384), duration_s=0.02, preset=DEFAULT_PRE
             "slowdown_cpu": _rounded(binned[1] / plain[1] - 1.0, 3)}
     say(f"taichi {ref_n:6d} wheels with {WEAR_BINS} angle bins, {slots} revolution slots: slowdown "
         f"{wear['slowdown']:.1%} wall, {wear['slowdown_cpu']:.1%} CPU")
+    bar.update()
     ratios = {
         f"taichi_over_numpy_{ref_n}": _rounded(rates[("taichi", ref_n)] / rates[("numpy", ref_n)]),
         "taichi_over_scipy": _rounded(rates[("taichi", ref_n)] / rates["scipy"]),
     }
     growth_cost = fleet_step_cost(p, tengine, growth_wheels, say)
+    bar.update()
+    bar.close()
     return {
         "threads": int(_taichi.active_threads()),
         "dynamics": rows,
@@ -249,13 +263,16 @@ QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, ra
 
 def main(argv=None, quick=False, stdout=None) -> int:
     """Command line: print the JSON object of :func:`run_benchmark` on stdout (progress on stderr)."""
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m fleetwear.bench",
+                                 description="Benchmark of the fleet dynamics engines (make bench): "
+                                             "prints one JSON object on stdout, progress on stderr.")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 4096, 16384], help="fleet sizes [wheels]")
     ap.add_argument("--window", type=float, default=0.02, help="simulated window per timed run [s]")
     ap.add_argument("--threads", type=int, default=None, help="Taichi CPU threads (default $FLEETWEAR_THREADS or all)")
-    ap.add_argument("--preset", default=DEFAULT_PRESET)
+    ap.add_argument("--preset", default=DEFAULT_PRESET,
+                    help=f"parameter preset: a name or a .toml file (default {DEFAULT_PRESET})")
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per engine and size (best counts)")
-    ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines or bar on stderr")
     ap.add_argument("--quick", action="store_true", help="small sizes and windows (a smoke test)")
     ap.add_argument("--wear-slots", type=int, default=None,
                     help="revolution slots of the wear section (default: the wear model's, 2; 0: none)")
@@ -266,8 +283,11 @@ def main(argv=None, quick=False, stdout=None) -> int:
     if quick or args.quick:
         kwargs.update(QUICK)
     # Taichi prints banners on stdout: keep stdout for the one JSON object
+    from . import _taichi
+    _taichi.console()
     with contextlib.redirect_stdout(sys.stderr):
-        result = run_benchmark(preset=args.preset, threads=args.threads, log=log, **kwargs)
+        result = run_benchmark(preset=args.preset, threads=args.threads, log=log,
+                               progress=not args.quiet, **kwargs)
     print(json.dumps(result), file=stdout or sys.stdout, flush=True)
     return 0
 

@@ -269,11 +269,14 @@ class CalibrationResult:
 
 
 def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: int = 16,
-              seed: int = 0) -> CalibrationResult:
+              seed: int = 0, progress: bool = False) -> CalibrationResult:
     """Least-squares fit of ``targets.free`` within bounds, from the preset and a Sobol' set of starts.
 
-    Parameters whose bounds span more than a decade are fitted in log space.
+    Parameters whose bounds span more than a decade are fitted in log space. ``progress``
+    shows a bar of the least-squares fits done (the starts, then the stage-2 fit of
+    limit-cycle targets) on stderr when it is a terminal (off by default).
     """
+    from .analysis.paper import progress_bar
     names = list(targets.free)
     lo = np.array([targets.free[n][0] for n in names])
     hi = np.array([targets.free[n][1] for n in names])
@@ -303,12 +306,20 @@ def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: i
     sob = qmc.Sobol(len(names), scramble=True, seed=seed).random_base2(m)[: max(starts - 1, 1)]
     candidates += list(ulo + sob * (uhi - ulo))
     solutions = []
-    with np.errstate(all="ignore"):
+    stage2 = bool(targets.limit_cycle_bands)
+    if progress and stage2:
+        from . import _taichi
+        _taichi.init()  # as limit_cycle_frequency would: its banner now, not across the bar
+    bar = progress_bar(len(candidates) + stage2, "calibrate", "fit", progress)
+    with np.errstate(all="ignore"), bar:
         for u0 in candidates:
             u0 = np.clip(u0, ulo + 1e-12 * (uhi - ulo), uhi - 1e-12 * (uhi - ulo))
             sol = least_squares(fun, u0, bounds=(ulo, uhi), x_scale="jac", max_nfev=400)
             solutions.append(sol)
-            if sol.cost < 1e-10 and not targets.limit_cycle_bands:
+            bar.update()
+            bar.set_postfix_str(f"best cost {min(s.cost for s in solutions):.3g}")
+            if sol.cost < 1e-10 and not stage2:
+                bar.total = bar.n  # an exact fit: the other starts are not needed
                 break
         solutions.sort(key=lambda s: s.cost)
         best = solutions[0]
@@ -318,8 +329,10 @@ def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: i
             full = fun_for(targets)
             good = [s for s in solutions if s.cost <= max(1e-8, 10 * solutions[0].cost)][:6]
             start_x = min(good, key=lambda s: float(np.sum(full(s.x) ** 2))).x
+            bar.set_postfix_str("limit-cycle targets (simulated)", refresh=True)
             best = least_squares(full, start_x, bounds=(ulo, uhi), x_scale="jac",
                                  diff_step=1e-4, max_nfev=60)
+            bar.update()
     fitted = params_at(best.x)
     freed = "; ".join(f"{n} in [{targets.free[n][0]:g}, {targets.free[n][1]:g}]" for n in names)
     fitted = fitted.replace(

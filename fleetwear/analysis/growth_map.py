@@ -36,6 +36,21 @@ class GrowthMap:
     line_hz: np.ndarray                 # (speeds, diameters): f1 of the round wheel (NaN: stable)
     probe_um: float
 
+    @classmethod
+    def from_frame(cls, df, probe_um: float) -> "GrowthMap":
+        """The map of :meth:`to_frame`'s table (a ``growth-map`` Parquet file read back)."""
+        v, d, m = (np.unique(df[c].to_numpy()) for c in ("speed_kmh", "diameter_mm", "order"))
+        df = df.sort_values(["speed_kmh", "diameter_mm", "order"])
+        shape = (v.size, d.size, m.size)
+        if len(df) != np.prod(shape):
+            from ..errors import UserInputError
+            raise UserInputError("growth map", f"{len(df)} rows", f"a full speed x diameter x order grid {shape}")
+        grid = {c: df[c].to_numpy().reshape(shape) for c in ("growth_per_10000km", "travel_rad_per_10000km",
+                                                             "locked", "line_hz")}
+        return cls(v.astype(float), d.astype(float), m.astype(np.int64), grid["growth_per_10000km"],
+                   grid["travel_rad_per_10000km"], grid["locked"].astype(bool), grid["line_hz"][:, :, 0],
+                   float(probe_um))
+
     def to_frame(self):
         import pandas as pd
         s, d, m = np.meshgrid(self.speed_kmh, self.diameter_mm, self.orders, indexing="ij")

@@ -5,6 +5,7 @@ a dict of the numbers it found, which ``fleetwear paper --json`` prints.
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -102,12 +103,34 @@ def fig10a(params, out):
             "linear_frequency_hz": lin.tolist(), "png": str(out / "fig10a_spectra.png")}
 
 
-def reproduce(params, out_dir, only=None, wear_options=None) -> dict:
+def progress_bar(total: int, desc: str, unit: str, enabled: bool = True):
+    """A tqdm bar of ``total`` ``unit``s on stderr, shown only when ``enabled`` and stderr is a
+    terminal (as the fleet run's); a nested one is cleared when done. Used by the long
+    commands: ``paper``, ``calibrate``, ``bench`` and ``demo``."""
+    from tqdm import tqdm
+    disable = not enabled or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
+    return tqdm(total=total, desc=desc, unit=unit, disable=disable, dynamic_ncols=True,
+                file=sys.stderr, leave=None)
+
+
+def reproduce(params, out_dir, only=None, wear_options=None, progress: bool = False) -> dict:
+    """Write the figures ``only`` (default :data:`FIGURES`) into ``out_dir`` and return the
+    numbers of each, by name. ``wear_options`` are :func:`fig10bi`'s keywords; ``progress``
+    shows a bar of the figures done on stderr when it is a terminal (off by default)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = only or FIGURES
-    return {name: globals()[name](params, out, **(wear_options or {})) if name == "fig10bi"
-            else globals()[name](params, out) for name in names}
+    names = list(only or FIGURES)
+    if progress and set(names) - {"fig4"}:
+        from .. import _taichi
+        _taichi.init()  # as the figures would: its banner now, not across the bar
+    found = {}
+    with progress_bar(len(names), "paper", "figure", progress) as bar:
+        for name in names:
+            bar.set_postfix_str(name, refresh=True)
+            found[name] = (globals()[name](params, out, **(wear_options or {})) if name == "fig10bi"
+                           else globals()[name](params, out))
+            bar.update()
+    return found
 
 
 def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20.0,

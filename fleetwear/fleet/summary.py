@@ -144,11 +144,12 @@ def field_check(lifecycle_df: pd.DataFrame, field_cases_df: pd.DataFrame | None,
     se = lifecycle_df["self_excited"].to_numpy(dtype=bool)
     speed = lifecycle_df["speed_kmh"].to_numpy(dtype=float)[se]
     diam = lifecycle_df["diameter_mm"].to_numpy(dtype=float)[se]
-    order = lifecycle_df["dominant_order"].to_numpy()[se]
+    # nullable column (null where not self-excited): float with NaN in pandas, whatever the backend
+    order = lifecycle_df["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[se]
     for i, case in field_cases_df.reset_index(drop=True).iterrows():
         v, d = float(case["speed_kmh"]), float(case["diameter_mm"])
         lo, hi = int(case["order_low"]), int(case["order_high"])
-        sel = (np.abs(speed - v) <= speed_tol_kmh) & (np.abs(diam - d) <= diameter_tol_mm)
+        sel = (np.abs(speed - v) <= speed_tol_kmh) & (np.abs(diam - d) <= diameter_tol_mm) & np.isfinite(order)
         m = modal_order(order[sel])
         out["cases"].append({
             "case": str(case["case"]) if "case" in case else f"case {i + 1}",
@@ -293,7 +294,8 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     by_band = {lab: {} for lab in labels}
     if se.any():
         diam = lc["diameter_mm"].to_numpy(dtype=float)[se]
-        order = lc["dominant_order"].to_numpy().astype(np.int64)[se]
+        order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[se]   # null: not self-excited
+        diam, order = diam[np.isfinite(order)], order[np.isfinite(order)].astype(np.int64)
         band = np.clip(np.searchsorted(edges, diam, side="right") - 1, 0, len(labels) - 1)
         counts = pd.Series(1, index=pd.MultiIndex.from_arrays([band, order])).groupby(level=[0, 1]).sum()
         for (b, o), c in counts.items():
@@ -305,7 +307,7 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     levels = ({"mean": _num(level.mean()), "p50": _num(np.percentile(level, 50)),
                "p95": _num(np.percentile(level, 95))} if level.size
               else {"mean": None, "p50": None, "p95": None})
-    freq = lc["frequency_hz"].to_numpy(dtype=float)[se] if len(lc) else np.zeros(0)
+    freq = lc["frequency_hz"].to_numpy(dtype=float, na_value=np.nan)[se] if len(lc) else np.zeros(0)
     freq = freq[np.isfinite(freq)]
 
     if len(lc):
@@ -386,3 +388,8 @@ def _json_safe(obj):
     if isinstance(obj, (float, int, np.number, np.bool_)) and not isinstance(obj, bool):
         return _num(obj)
     return obj
+
+
+def without_nonfinite_wheels(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None):
+    """The tables less the wheels :func:`summarise` leaves out (``nonfinite``), and their count."""
+    return _without_nonfinite(lifecycle_df, events_df)

@@ -95,6 +95,14 @@ GROWTH_MAP_SCHEMA = pa.schema([
 ])
 
 
+def read_growth_map(path):
+    """A growth-map Parquet file (:func:`write_growth_map`) as ``(frame, probe_um)``; a file that is
+    not one is a one-line UserInputError."""
+    from .parquet import read_metadata, read_table
+    table = read_table(path, schema=GROWTH_MAP_SCHEMA, what="a growth map written by `fleetwear growth-map`")
+    return table.to_pandas(), float(read_metadata(path).get("fleetwear.probe_um", "nan"))
+
+
 def write_growth_map(path, gm, params, options: dict) -> None:
     """A :class:`~fleetwear.analysis.growth_map.GrowthMap`, one row per (speed, diameter, order)."""
     meta = analysis_metadata(params, options)

@@ -13,38 +13,18 @@ from __future__ import annotations
 
 import matplotlib
 import matplotlib.colors
-import matplotlib.ticker
 import numpy as np
 import pandas as pd
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..physics import polygon
+from .fleet_common import DPI, _figure, _finish, _no_data, save_png  # noqa: F401  (DPI, save_png: API)
+from .fleet_compare import plot_metric_bars  # noqa: F401  (the what-if bars, re-exported)
+from .fleet_workshop import plot_monthly_load, plot_order_band_heatmap  # noqa: F401  (re-exported)
 from .polar import plot_order_spectrum, plot_polar_profile
 
 KMH = 1.0 / 3.6
 """m/s per km/h."""
-
-DPI = 110
-"""Resolution of saved PNGs [dots per inch]."""
-
-
-def _figure(figsize):
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_png(fig: Figure, path, dpi: int = DPI):
-    """Save ``fig`` as PNG at ``path`` (no software/URL metadata in the file); returns ``path``."""
-    fig.savefig(path, format="png", dpi=dpi, metadata={"Software": None})
-    return path
-
-
-def _finish(fig, path):
-    if path is not None:
-        save_png(fig, path)
-    return fig
 
 
 def excited_order(frequency_hz, diameter_mm, speed_kmh):
@@ -57,12 +37,6 @@ def excited_order(frequency_hz, diameter_mm, speed_kmh):
 def _self_excited(lifecycle_df):
     se = lifecycle_df["self_excited"].to_numpy(dtype=bool)
     return lifecycle_df.loc[se]
-
-
-def _no_data(ax, text):
-    ax.text(0.5, 0.96, text, transform=ax.transAxes, ha="center", va="top", color="0.4",
-            bbox=dict(facecolor="white", edgecolor="0.7", pad=3))
-    ax.margins(0.12)
 
 
 def _count_mesh(ax, fig, x, y, x_edges, y_edges, label):
@@ -168,13 +142,16 @@ def _cycles(group: pd.DataFrame):
 
 
 def plot_polygon_growth(lifecycle_df: pd.DataFrame, n_sample: int = 12, seed: int = 0,
-                        path=None) -> Figure:
+                        path=None, *, threshold_db: float | None = None, threshold_orders=None,
+                        interval_km: float | None = None) -> Figure:
     """Polygon level against distance since the last reprofiling.
 
     Thin lines: ``n_sample`` wheels drawn at random (``seed``), one line per reprofiling
     cycle. Thick line and band: median and 10-90 % of all rows, per distance bin
     (the distinct ``distance_since_reprofile_km`` values when there are at most 150,
-    else 60 equal bins).
+    else 60 equal bins). ``threshold_db`` (the threshold policy's level, orders
+    ``threshold_orders``) is drawn as a horizontal line, ``interval_km`` (the interval
+    policy's) as a vertical one where it lies within the data's distances.
     """
     fig = _figure((8.6, 5.0))
     ax = fig.add_subplot()
@@ -207,11 +184,24 @@ def plot_polygon_growth(lifecycle_df: pd.DataFrame, n_sample: int = 12, seed: in
     ax.fill_between(xc / 1e3, q[0.1], q[0.9], color="0.5", alpha=0.25, lw=0,
                     label="10–90 % of all wheel-steps")
     ax.plot(xc / 1e3, q[0.5], color="k", lw=2.2, label="median of all wheel-steps")
+    if threshold_db is not None and np.isfinite(threshold_db):
+        band = (f", highest level of orders {threshold_orders[0]}–{threshold_orders[1]}"
+                if threshold_orders is not None else "")
+        ax.axhline(threshold_db, color="C3", lw=1.8, ls="--", zorder=5,
+                   label=f"reprofiling threshold {threshold_db:g} dB re 1 µm{band}")
+        lo_, hi_ = ax.get_ylim()
+        ax.set_ylim(lo_, max(hi_, threshold_db + 0.08 * (hi_ - lo_)))
+        ax.annotate(f"threshold {threshold_db:g} dB", (1.0, threshold_db), xycoords=("axes fraction", "data"),
+                    xytext=(-4, 3), textcoords="offset points", ha="right", va="bottom",
+                    color="C3", fontsize=8)
+    if interval_km is not None and np.isfinite(interval_km) and interval_km <= 1.05 * x.max():
+        ax.axvline(interval_km / 1e3, color="C1", lw=1.8, ls="--", zorder=5,
+                   label=f"reprofiling interval {interval_km / 1e3:,.0f}·10³ km")
     ax.set_xlabel("distance since the last reprofiling [10³ km]")
     ax.set_ylabel("polygon level [dB re 1 µm]")
     ax.set_title("Polygon growth between reprofilings", fontsize=11)
     ax.grid(True, color="0.9", lw=0.6)
-    ax.legend(loc="upper left", fontsize=8, frameon=True, framealpha=0.9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, frameon=False, ncols=2)
     return _finish(fig, path)
 
 
@@ -355,42 +345,4 @@ def plot_typical_wheel(profiles_df: pd.DataFrame, deviation_um, lifecycle_df=Non
                         title=f"Order spectrum of the final profile (step {int(p.loc[fin, 'step'])})")
     fig.suptitle(f"Typical wheel: wheel {wid}, median final polygon level of the sampled wheels "
                  f"({level:.1f} dB re 1 µm)", fontsize=12)
-    return _finish(fig, path)
-
-
-def _fmt_value(v, digits=4) -> str:
-    """A value label: n/a for NaN, thousands separators from 10^digits up."""
-    if not np.isfinite(v):
-        return "n/a"
-    if abs(v) >= 10 ** digits:
-        return f"{v:,.0f}"
-    return f"{v:.{digits}g}"
-
-
-def plot_metric_bars(labels, values, metric: str, unit: str = "", path=None,
-                     highlight=None) -> Figure:
-    """Horizontal bar chart of one metric across runs (the what-if comparison).
-
-    ``labels`` name the runs, ``values`` are numbers (None/NaN drawn as "n/a");
-    ``highlight`` (a sequence of bool, optional) draws those bars in a second colour.
-    """
-    labels = [str(s) for s in labels]
-    vals = np.array([np.nan if v is None else float(v) for v in values])
-    fig = _figure((7.5, 0.55 * len(labels) + 1.5))
-    ax = fig.add_subplot()
-    y = np.arange(len(labels))[::-1]
-    colors = ["C0" if not (highlight is not None and highlight[i]) else "C1" for i in range(len(labels))]
-    ax.barh(y, np.nan_to_num(vals), color=colors, height=0.6)
-    finite = vals[np.isfinite(vals)]
-    span = float(np.max(np.abs(finite))) if finite.size else 1.0
-    for yi, v in zip(y, vals):
-        ax.text(max(v, 0) if np.isfinite(v) else 0, yi, " " + _fmt_value(v), va="center", fontsize=9)
-    ax.set_yticks(y, labels)
-    ax.set_xlim(min(0.0, float(finite.min()) * 1.15) if finite.size else 0.0,
-                span * 1.25 if span > 0 else 1.0)
-    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: _fmt_value(v, 3)))
-    note = "   (orange bars: field check fails)" if highlight is not None and any(highlight) else ""
-    ax.set_xlabel((unit or metric) + note)
-    ax.set_title(metric + (f" [{unit}]" if unit else ""), fontsize=11)
-    ax.grid(True, axis="x", color="0.9", lw=0.6)
     return _finish(fig, path)

@@ -8,8 +8,9 @@ from matplotlib.figure import Figure
 from ..physics import wheel
 
 
-def plot_growth_map(gm, path):
-    """PNG of a :class:`~fleetwear.analysis.growth_map.GrowthMap`; returns the path."""
+def plot_growth_map(gm, path=None):
+    """PNG of a :class:`~fleetwear.analysis.growth_map.GrowthMap`; returns the path (or, with no
+    ``path``, the Figure)."""
     nd = gm.diameter_mm.size
     fig = Figure(figsize=(6.0 * nd, 5.2), constrained_layout=True)
     FigureCanvasAgg(fig)
@@ -35,5 +36,7 @@ def plot_growth_map(gm, path):
         ax.legend(loc="upper right", fontsize=8)
     cb = fig.colorbar(mesh, ax=fig.axes, shrink=0.9)
     cb.set_label("growth rate per 10,000 km (e-foldings; < 0 decays)")
+    if path is None:
+        return fig
     fig.savefig(path, dpi=90)
     return path

@@ -1,19 +1,24 @@
 """What-if comparison of several runs (e.g. the shipped ``configs/crh3-*.toml``).
 
 :func:`compare_runs` takes :class:`~fleetwear.fleet.result.FleetResult` objects (or reads run
-directories with :func:`~fleetwear.reporting.rundir.load_run`) and returns one table row per run, plus a self-contained HTML page with
-the table and one bar chart per metric (base64 PNG, inline CSS, no external links).
+directories with :func:`~fleetwear.reporting.rundir.load_run`) and returns one table row per
+run, with each metric's difference to the **first** run (the baseline) and its 95 % Monte
+Carlo confidence interval (a bootstrap over wheels, :mod:`fleetwear.reporting.metrics`),
+plus a self-contained HTML page: one sentence per difference, a table of the differences,
+the table of values and one bar chart per metric (base64 PNG, inline CSS, no external links).
 """
 from __future__ import annotations
 
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from ..plots.fleet import plot_metric_bars
-from .html import CSS, _img, _ok, _table, esc, fmt
 from ..fleet.result import FleetResult
+from ..plots.fleet import plot_metric_bars
+from .htmlkit import CSS, _img, _ok, _table, esc, fmt
+from .metrics import N_RESAMPLES, SEED, bootstrap, interval, resample_weights, result_stats, same_fleet
 from .rundir import DEFAULT_FIELD_FILE, load_run
 
 METRICS = (
@@ -30,8 +35,19 @@ METRICS = (
 )
 """Numeric columns of the comparison table: (column, label, unit, key path in summary.json)."""
 
+SHOWN = {"share_self_excited": (100.0, "%")}
+"""Metrics the page shows scaled (factor, unit): shares in %."""
+
+DB_METRICS = ("polygon_level_mean_db", "polygon_level_p95_db")
+"""Metrics in dB: their charts do not start at 0 (0 dB is only the 1 µm reference)."""
+
+DELTA_SUFFIXES = ("_delta", "_delta_ci_low", "_delta_ci_high")
+"""Per metric, the table has ``<metric>_delta`` (the value minus the first run's) and its
+95 % bootstrap interval ``<metric>_delta_ci_low`` / ``_delta_ci_high`` (0 for the first run)."""
+
 COLUMNS = (("run", "config_name", "growth_model", "wheels", "horizon_km") + tuple(m[0] for m in METRICS)
-           + ("field_check_ok",))
+           + ("field_check_ok",) + tuple(m[0] + s for m in METRICS for s in DELTA_SUFFIXES)
+           + ("paired_with_first",))
 """Columns of :func:`compare_runs`' table, in order."""
 
 
@@ -54,7 +70,24 @@ def _labels(runs) -> list[str]:
     return [f"{i + 1}: {n}" for i, n in enumerate(names)]
 
 
-def _table_and_runs(runs, field_file):
+def _bootstraps(runs, n_resamples, seed, paired):
+    """Per run: the bootstrap samples of the metrics (None without a config), whether they
+    are paired with the first run's (the same draws of the same wheels)."""
+    stats = [result_stats(r) for r in runs]
+    out, base = [], stats[0]
+    w0 = resample_weights(base.wheel_ids.size, n_resamples, seed) if base is not None else None
+    for i, (r, st) in enumerate(zip(runs, stats)):
+        if st is None:
+            out.append((None, False))
+            continue
+        pair = i == 0 or (base is not None and np.array_equal(st.wheel_ids, base.wheel_ids)
+                          and (paired if paired is not None else (r is runs[0] or same_fleet(runs[0], r))))
+        w = w0 if pair else resample_weights(st.wheel_ids.size, n_resamples, seed + i)
+        out.append((bootstrap(st, w), bool(pair)))
+    return out
+
+
+def _table_and_runs(runs, field_file, n_resamples=N_RESAMPLES, seed=SEED, paired=None):
     runs = [r if isinstance(r, FleetResult) else load_run(r, field_file=field_file) for r in runs]
     if not runs:
         raise ValueError("compare_runs: no runs given")
@@ -69,10 +102,120 @@ def _table_and_runs(runs, field_file):
         ok = _get(s, ("field_check", "all_ok"))
         row["field_check_ok"] = None if ok is None else bool(ok)
         rows.append(row)
-    return pd.DataFrame(rows, columns=list(COLUMNS)), runs
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        boots = _bootstraps(runs, n_resamples, seed, paired)
+    value_ci = []
+    for i, (row, (boot, pair)) in enumerate(zip(rows, boots)):
+        base_boot = boots[0][0]
+        row["paired_with_first"] = pair
+        cis = {}
+        for col, *_ in METRICS:
+            row[col + "_delta"] = row[col] - rows[0][col]
+            lo = hi = float("nan")
+            if boot is not None and base_boot is not None:
+                lo, hi = (0.0, 0.0) if i == 0 else interval(boot[col] - base_boot[col])
+            row[col + "_delta_ci_low"], row[col + "_delta_ci_high"] = lo, hi
+            cis[col] = interval(boot[col]) if boot is not None else (float("nan"), float("nan"))
+        value_ci.append(cis)
+    return pd.DataFrame(rows, columns=list(COLUMNS)), runs, value_ci
 
 
-def compare_runs(runs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame, str]:
+SENTENCE_UNITS = {"1/10⁶ km": "per wheel per 10⁶ km"}
+"""Units as a sentence says them."""
+
+
+def _num3(x) -> str:
+    """A number to 3 significant figures, thousands separated (``2,380,000``, ``8.07``)."""
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    r = float(f"{x:.3g}")
+    return f"{r:,.0f}" if abs(r) >= 1000 else f"{r:g}"
+
+
+def _signed(x) -> str:
+    """``+8.07``, ``−3.59`` (3 significant figures), ``0``."""
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    if x == 0:
+        return "0"
+    return ("+" if x > 0 else "−") + _num3(abs(x))
+
+
+def _ci_words(lo, hi, scale=1.0) -> str:
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "no confidence interval"
+    return f"95 % CI {_signed(lo * scale)} to {_signed(hi * scale)}"
+
+
+def reading(col: str, name: str, base: str, v, v0, d, lo, hi, lives=None) -> str:
+    """One sentence on the difference of metric ``col`` between run ``name`` (value ``v``)
+    and the baseline ``base`` (``v0``): difference ``d``, its 95 % interval ``lo``-``hi``
+    (plain text). ``lives``: ``(observed, wheels)`` of both runs, for the life metrics."""
+    lab = {m[0]: (m[1], m[2]) for m in METRICS}[col]
+    if not (np.isfinite(v) and np.isfinite(v0)):
+        return f"{name}: {lab[0]} cannot be compared with {base} (no value)."
+    scale, unit = SHOWN.get(col, (1.0, lab[1]))
+    unit = SENTENCE_UNITS.get(unit, unit)
+    vs = f"{_num3(v * scale)} vs {_num3(v0 * scale)} {unit}"
+    ci = _ci_words(lo, hi, scale)
+    noise = ("; within the Monte Carlo noise, the interval contains 0"
+             if np.isfinite(lo) and np.isfinite(hi) and lo <= 0 <= hi and d != 0 else "")
+    if col in ("reprofilings_per_million_km", "replacements_per_million_km"):
+        reprof = col.startswith("reprof")
+        noun, verb = ("reprofilings", "reprofiles") if reprof else ("replacements", "replaces wheels")
+        if v == 0 and v0 == 0:
+            return f"Neither {name} nor {base} has any {noun} in the run (0 vs 0 {unit})."
+        if v0 == 0:
+            head = f"{name} has {_num3(v)} {noun} per wheel per 10⁶ km, {base} none"
+        elif v == 0:
+            head = f"{name} has no {noun}, {base} {_num3(v0)} per wheel per 10⁶ km"
+        else:
+            head = f"{name} {verb} {float(f'{v / v0:.2g}'):g} times as often as {base}"
+        return f"{head} ({vs}; difference {_signed(d)}, {ci}{noise})."
+    if col in ("mean_life_km", "mean_life_years"):
+        u = "years" if col.endswith("years") else "km"
+        word = "longer" if d > 0 else "shorter"
+        head = (f"Mean wheel life with {name} is the same as with {base}" if d == 0 else
+                f"Mean wheel life with {name} is {_num3(abs(d))} {u} {word} than with {base}")
+        tail = ""
+        if lives is not None:
+            (k1, n1), (k0, n0) = lives
+            tail = (f"; wheel lives observed: {fmt(k1)} of {fmt(n1)} with {name}, {fmt(k0)} of "
+                    f"{fmt(n0)} with {base}, the rest extrapolated")
+        return f"{head} ({vs}; {ci}{noise}{tail})."
+    if col in DB_METRICS:
+        what = "mean polygon level" if col.endswith("mean_db") else "95th percentile of the polygon level"
+        word = "higher" if d > 0 else "lower"
+        head = (f"The {what} of {name} equals {base}'s" if d == 0 else
+                f"The {what} of {name} is {_num3(abs(d))} dB {word} than {base}'s")
+        return f"{head} ({vs}; {ci}{noise})."
+    word = "higher" if d > 0 else "lower"
+    head = (f"The share of self-excited wheel-steps of {name} equals {base}'s" if d == 0 else
+            f"The share of self-excited wheel-steps of {name} is {_num3(abs(d) * 100)} percentage "
+            f"points {word} than {base}'s")
+    return f"{head} ({vs}; {ci}{noise})."
+
+
+def _delta_table(table) -> str:
+    base = table.iloc[0]
+    head = ["metric", f"{base['run']} (baseline)"]
+    for _, r in table.iloc[1:].iterrows():
+        head += [r["run"], "difference [95 % CI]"]
+    rows = []
+    for col, lab, unit, _ in METRICS:
+        scale, u = SHOWN.get(col, (1.0, unit))
+        cells = [esc(f"{lab} [{u}]"), fmt(base[col] * scale)]
+        for _, r in table.iloc[1:].iterrows():
+            ci = (f"[{_signed(r[col + '_delta_ci_low'] * scale)}, {_signed(r[col + '_delta_ci_high'] * scale)}]"
+                  if np.isfinite(r[col + "_delta_ci_low"]) else "")
+            cells += [fmt(r[col] * scale), f"{_signed(r[col + '_delta'] * scale)} {ci}"]
+        rows.append(cells)
+    return _table(head, rows, num_cols=range(1, len(head)))
+
+
+def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RESAMPLES,
+                 seed: int = SEED, paired: bool | None = None) -> tuple[pd.DataFrame, str]:
     """Compare runs: :class:`~fleetwear.fleet.result.FleetResult` objects or run directories.
 
     Returns
@@ -82,43 +225,77 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE) -> tuple[pd.DataFrame, str
         ``wheels``, ``horizon_km``, ``reprofilings_per_million_km`` and
         ``replacements_per_million_km`` (per wheel), ``mean_life_km``, ``mean_life_years``,
         ``polygon_level_mean_db``, ``polygon_level_p95_db``, ``share_self_excited`` (NaN
-        where a run has no value) and ``field_check_ok`` (bool, None if unknown).
+        where a run has no value) and ``field_check_ok`` (bool, None if unknown); then per
+        metric the difference to the first run and its 95 % interval
+        (:data:`DELTA_SUFFIXES`; NaN where a run's config does not parse) and
+        ``paired_with_first`` (whether the bootstrap drew the same wheels for both).
     html_text : str
-        A self-contained HTML page: the table and one bar chart per metric.
+        A self-contained HTML page: one sentence per difference, the differences, the
+        table and one bar chart per metric.
+
+    ``n_resamples`` bootstrap resamples with ``seed``; ``paired``: resample the runs with
+    the first run's draws (default: where they ran the same sampled fleet).
     """
-    table, runs = _table_and_runs(runs, field_file)
-    head = ["run", "config", "wheels", "horizon [km]"] + [f"{lab} [{u}]" for _, lab, u, _ in METRICS] + ["field check"]
+    table, runs, value_ci = _table_and_runs(runs, field_file, n_resamples, seed, paired)
+    base = table.iloc[0]
+    head = ["run", "config", "wheels", "horizon [km]"] + [
+        f"{lab} [{SHOWN.get(c, (1, u))[1]}]" for c, lab, u, _ in METRICS] + ["field check"]
     rows = []
     for _, r in table.iterrows():
         rows.append([esc(r["run"]), esc(r["config_name"]), fmt(r["wheels"]), fmt(r["horizon_km"])]
-                    + [fmt(r[m[0]]) for m in METRICS] + [_ok(r["field_check_ok"])])
+                    + [fmt(r[m[0]] * SHOWN.get(m[0], (1.0,))[0]) for m in METRICS] + [_ok(r["field_check_ok"])])
     parts = ["<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
              f"<title>fleetwear what-if comparison</title><style>{CSS}</style></head><body>",
              f"<h1>What-if comparison of {len(runs)} runs</h1>",
-             _table(head, rows, num_cols=range(2, 4 + len(METRICS))),
-             '<p class="muted">Rates are per wheel position and 10⁶ km of running; wheel '
-             "lives are extrapolated where not observed in the run (see "
-             "<code>fleetwear.fleet.summary</code>); polygon levels are over all wheel-steps. "
-             "Orange bars: runs whose field check fails.</p>"]
+             f"<p>Baseline: <b>{esc(base['run'])}</b> (the first run); every difference is a run's "
+             "value minus the baseline's.</p>"]
     desc = [(esc(r.label), esc(getattr(r.config, "description", "") or "")) for r in runs]
     if any(d for _, d in desc):
         parts.append(_table(["run", "description"], desc))
+    lives = [((r.summary.get("life_estimate") or {}).get("fully_observed"),
+              (r.summary.get("life_estimate") or {}).get("wheels")) for r in runs]
+    parts.append("<h2>What differs</h2>")
+    for i, r in table.iloc[1:].iterrows():
+        for col, *_ in METRICS:
+            parts.append('<p class="reading">' + esc(reading(
+                col, r["run"], base["run"], r[col], base[col], r[col + "_delta"],
+                r[col + "_delta_ci_low"], r[col + "_delta_ci_high"], (lives[i], lives[0]))) + "</p>")
+    pairs = ", ".join(f"{r['run']}: {'paired' if r['paired_with_first'] else 'independent'}"
+                      for _, r in table.iloc[1:].iterrows())
+    parts.append(f'<p class="muted">95 % confidence intervals: {n_resamples} bootstrap resamples '
+                 "over wheels (wheel positions drawn with replacement, seed "
+                 f"{seed}; the metric recomputed on their lifecycle and events; "
+                 "fleetwear.reporting.metrics). Runs of the same sampled fleet are resampled with "
+                 f"the same draws (paired), others independently ({esc(pairs)}). The intervals "
+                 "cover the sampling of the fleet, not the model or the extrapolation of wheel lives.</p>")
+    parts.append("<h2>Differences to the baseline</h2>")
+    parts.append(_delta_table(table))
+    parts.append("<h2>Values</h2>")
+    parts.append(_table(head, rows, num_cols=range(2, 4 + len(METRICS))))
+    parts.append('<p class="muted">Rates are per wheel position and 10⁶ km of running; wheel '
+                 "lives are extrapolated where not observed in the run (see "
+                 "<code>fleetwear.fleet.summary</code>); polygon levels are over all wheel-steps; "
+                 "shares in %. Orange bars: runs whose field check fails.</p>")
     parts.append("<h2>Metrics</h2>")
     fail = [r is False for r in table["field_check_ok"]]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for col, lab, unit, _ in METRICS:
-            fig = plot_metric_bars(table["run"], table[col], lab, unit, highlight=fail)
-            parts.append(_img(fig, col, esc(f"{lab} [{unit}]")))
+            scale, u = SHOWN.get(col, (1.0, unit))
+            ci = ([c[col][0] * scale for c in value_ci], [c[col][1] * scale for c in value_ci])
+            fig = plot_metric_bars(table["run"], table[col] * scale, lab, u, highlight=fail, ci=ci,
+                                   zero_based=col not in DB_METRICS)
+            parts.append(_img(fig, col, esc(f"{lab} [{u}]; whiskers: 95 % bootstrap interval "
+                                            "of the run's value")))
     parts.append("</body></html>")
     return table, "\n".join(parts)
 
 
-def write_comparison(runs, out_path, field_file=DEFAULT_FIELD_FILE) -> Path:
+def write_comparison(runs, out_path, field_file=DEFAULT_FIELD_FILE, **kwargs) -> Path:
     """Write :func:`compare_runs`' HTML page to ``out_path`` (to a temporary name, then
-    renamed); returns the path."""
+    renamed); returns the path. ``kwargs``: see :func:`compare_runs`."""
     from ..io.atomic import atomic_replace
     out = Path(out_path)
-    _, text = compare_runs(runs, field_file=field_file)
+    _, text = compare_runs(runs, field_file=field_file, **kwargs)
     atomic_replace(out, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     return out

@@ -1,17 +1,19 @@
 """The run report: one self-contained HTML page per run directory.
 
-:func:`build_report` writes ``run_dir/report.html``: the run's provenance (config name,
-fleetwear version, seed, overrides), the summary table (``summary.json``), the field check,
-the dominant orders per diameter band, five figures (:mod:`fleetwear.plots.fleet`), the
-config's ``[assumptions]`` labels and the config's TOML text. Figures are embedded as
-base64 PNG ``data:`` URIs and the CSS is inline: the file has no external links, scripts
-or fonts, and can be mailed or archived as it is.
+:func:`build_report` writes ``run_dir/report.html``, in this order: how much of the wheel
+life the run observed and how far the mean life is extrapolated (a box at the top), the
+worklist of wheels due for reprofiling (:mod:`fleetwear.reporting.worklist`, also as
+``worklist.csv``), the workshop load per month and the material per cut
+(:mod:`fleetwear.reporting.workshop`), the summary table (``summary.json``), the field
+check, the dominant orders per diameter band (a heat map, the counts in a collapsible
+block), five figures (:mod:`fleetwear.plots.fleet`), the config's ``[assumptions]``
+labels, the run's provenance (config name, fleetwear version, seed, overrides) and, in
+collapsible blocks, the config's TOML text and the raw summary JSON. Figures are embedded
+as base64 PNG ``data:`` URIs and the CSS is inline: the file has no external links, scripts
+or fonts, and can be mailed or archived as it is (the worklist CSV is inside it too).
 """
 from __future__ import annotations
 
-import base64
-import html
-import io
 import json
 import warnings
 from pathlib import Path
@@ -21,83 +23,15 @@ import numpy as np
 from .._version import CITATION
 from ..plots import fleet as fleet_plots
 from ..fleet.result import FleetResult
+from ..fleet.summary import without_nonfinite_wheels
+from .htmlkit import CSS, _img, _ok, _table, esc, figure_data_uri, fmt  # noqa: F401  (re-exported)
 from .rundir import DEFAULT_FIELD_FILE, RunData, load_run, report_view
+from .sections import (band_section, daily_km_words, life_headline, overrides_words, run_days,
+                       workshop_section, worklist_section)
+from .workshop import daily_km_of, monthly_load
+from .worklist import DEFAULT_DUE_WITHIN_KM, WORKLIST_FILE, worklist, write_worklist_csv
 
 REPORT_FILE = "report.html"
-
-CSS = """
-body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 2em auto;
-       max-width: 1100px; padding: 0 1em; color: #222; line-height: 1.4; }
-h1 { font-size: 1.6em; margin-bottom: 0.2em; }
-h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
-table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.92em; }
-th, td { border: 1px solid #d0d0d0; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
-th { background: #f2f2f2; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-.ok { color: #0a7a2f; font-weight: bold; }
-.fail { color: #b00020; font-weight: bold; }
-.muted { color: #666; font-size: 0.9em; }
-figure { margin: 1.2em 0; }
-figure img { max-width: 100%; border: 1px solid #e4e4e4; }
-figcaption { font-size: 0.9em; color: #444; margin-top: 0.3em; }
-pre { background: #f7f7f7; border: 1px solid #ddd; padding: 0.8em; overflow-x: auto;
-      font-size: 0.85em; }
-"""
-
-
-def esc(x) -> str:
-    """HTML-escape ``str(x)``."""
-    return html.escape(str(x), quote=True)
-
-
-def fmt(v, digits: int = 4) -> str:
-    """A number for a table: ``n/a`` for None/NaN, ints as they are, floats to ``digits``
-    significant figures with thousands separators for big values."""
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return f"{int(v):,}"
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return str(v)
-    if not np.isfinite(f):
-        return "n/a"
-    if abs(f) >= 10 ** digits:
-        return f"{f:,.0f}"
-    return f"{f:.{digits}g}"
-
-
-def figure_data_uri(fig, dpi: int = fleet_plots.DPI) -> str:
-    """A figure as a ``data:image/png;base64,...`` URI."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _img(fig, alt: str, caption: str) -> str:
-    return (f'<figure><img alt="{esc(alt)}" src="{figure_data_uri(fig)}">'
-            f"<figcaption>{caption}</figcaption></figure>")
-
-
-def _table(header, rows, num_cols=()) -> str:
-    out = ["<table><thead><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr></thead><tbody>"]
-    for r in rows:
-        cells = []
-        for j, c in enumerate(r):
-            cls = ' class="num"' if j in num_cols else ""
-            cells.append(f"<td{cls}>{c}</td>")
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
-    return "".join(out)
-
-
-def _ok(flag) -> str:
-    if flag is None:
-        return '<span class="muted">n/a</span>'
-    return '<span class="ok">ok</span>' if flag else '<span class="fail">FAIL</span>'
 
 
 def main_speeds_kmh(run: RunData) -> list[float]:
@@ -130,6 +64,7 @@ def report_figures(run: RunData) -> list[tuple[str, str, object]]:
     f1 = median_frequency_hz(run)
     speeds = main_speeds_kmh(run)
     cfg = run.config
+    m = cfg.maintenance if cfg is not None else None
     band = tuple(cfg.maintenance.threshold_orders) if cfg is not None else (10, 30)
     d_range = ((cfg.fleet.scrap_diameter_mm, cfg.fleet.new_diameter_mm) if cfg is not None else None)
     f1_txt = f"f₁ = {f1:.1f} Hz (median frequency_hz of the self-excited rows)" if f1 else "no f₁"
@@ -140,9 +75,12 @@ def report_figures(run: RunData) -> list[tuple[str, str, object]]:
          "(Dong &amp; Cao 2022, eqs. 4-5).",
          fleet_plots.plot_order_diameter_map(lc, run.field_cases, speeds, f1, d_range)),
         ("polygon_growth",
-         "(b) Polygon level against distance since the last reprofiling: a random sample of "
-         "wheels (one line per cycle), and the median and 10-90 % band of all wheel-steps.",
-         fleet_plots.plot_polygon_growth(lc)),
+         "(b) Polygon level (the dominant order's, orders 10-40) against distance since the "
+         "last reprofiling: a random sample of wheels (one line per cycle), and the median and "
+         "10-90 % band of all wheel-steps. Dashed: the reprofiling threshold (compared with the "
+         "highest level of the threshold orders) or interval, where the config has one in range.",
+         fleet_plots.plot_polygon_growth(lc, threshold_db=m.threshold_db if m else None,
+                                         threshold_orders=band, interval_km=m.interval_km if m else None)),
         ("events",
          "(c) Reprofilings and replacements against the wheel's distance at the event.",
          fleet_plots.plot_event_histogram(ev)),
@@ -158,7 +96,21 @@ def report_figures(run: RunData) -> list[tuple[str, str, object]]:
                      "magnified) and the order spectrum of its final profile "
                      "(levels dB re 1 µm, L = 10 lg(A²/2)).",
                      fleet_plots.plot_typical_wheel(run.profiles, run.deviation_um, lc, band=band)))
+    figs.append(("order_band_map", "", fleet_plots.plot_order_band_heatmap(
+        run.summary.get("dominant_order_by_diameter_band") or {})))
+    if cfg is not None:
+        per, mean = daily_km_of(run.fleet, cfg)
+        days = run_days(run)
+        load = monthly_load(without_nonfinite_wheels(lc, ev)[1], cfg.run.step_km, per, mean,
+                            fleet=run.fleet, last_day=days[2] if days else None)
+        figs.append(("workshop_load", "Wheels reprofiled and replaced per month of the run.",
+                     fleet_plots.plot_monthly_load(load["month"], load["reprofilings"],
+                                                   load["replacements"])))
     return figs
+
+
+SECTION_FIGURES = ("order_band_map", "workshop_load")
+"""Figures of :func:`report_figures` drawn in their own sections, not under "Figures"."""
 
 
 def save_report_figures(run, out_dir, field_file=DEFAULT_FIELD_FILE) -> list[Path]:
@@ -204,7 +156,7 @@ def _summary_rows(s: dict) -> list:
                      f"{fmt(life.get('fully_observed'))} of {fmt(life.get('wheels'))}", "wheels"))
         rows.append(("fleet mean diameter loss rate (used to extrapolate lives)",
                      fmt(life.get("fleet_rate_mm_per_100000_km")), "mm / 10⁵ km"))
-        rows.append(("daily km for life in years", esc(life.get("daily_km_source")), ""))
+        rows.append(("daily km for life in years", esc(daily_km_words(life.get("daily_km_source"))), ""))
     return rows
 
 
@@ -218,25 +170,24 @@ def _field_rows(fc: dict) -> list:
     return rows
 
 
-def _band_table(by_band: dict) -> str:
-    if not by_band:
-        return '<p class="muted">none</p>'
-    orders = sorted({int(o) for v in by_band.values() for o in v})
-    if not orders:
-        return '<p class="muted">no self-excited rows</p>'
-    rows = []
-    for band, counts in by_band.items():
-        total = sum(counts.values())
-        modal = max(counts.items(), key=lambda kv: (kv[1], -int(kv[0])))[0] if counts else None
-        rows.append([esc(band)] + [fmt(counts.get(str(o), 0)) if counts.get(str(o)) else ""
-                                   for o in orders] + [fmt(total), fmt(modal)])
-    n = len(orders)
-    return _table(["diameter band [mm]"] + [f"N = {o}" for o in orders] + ["total", "modal N"], rows,
-                  num_cols=range(1, n + 3))
+def report_worklist(run: RunData, due_within_km: float = DEFAULT_DUE_WITHIN_KM,
+                    threshold_db: float | None = None):
+    """The worklist of a loaded run (:func:`fleetwear.reporting.worklist.worklist`)."""
+    _, mean = daily_km_of(run.fleet, run.config)
+    return worklist(run.final_state, run.config, fleet=run.fleet, events=run.events,
+                    due_within_km=due_within_km, threshold_db=threshold_db, default_daily_km=mean)
 
 
-def render_report(run: RunData) -> str:
-    """The report page of a loaded run as an HTML string."""
+def render_report(run: RunData, *, due_within_km: float = DEFAULT_DUE_WITHIN_KM,
+                  threshold_db: float | None = None, worklist_href: str | None = None,
+                  growth_map=None) -> str:
+    """The report page of a loaded run as an HTML string.
+
+    ``due_within_km`` and ``threshold_db`` (default the config's) select the worklist's
+    wheels; ``worklist_href``: a relative link to the worklist CSV beside the page (the CSV
+    is embedded in the page in any case). ``growth_map``: a growth-map Parquet file
+    (``fleetwear growth-map``) drawn in its own section.
+    """
     from .._version import __version__
     s, meta, cfg = run.summary, run.metadata, run.config
     name = s.get("config_name") or meta.get("fleetwear.config_name") or run.label
@@ -245,15 +196,18 @@ def render_report(run: RunData) -> str:
     parts.append(f"<h1>Run report: {esc(name)}</h1>")
     if cfg is not None and cfg.description:
         parts.append(f"<p>{esc(cfg.description)}</p>")
-    prov = [("run directory", esc(run.label)),
-            ("fleetwear version of the run", esc(meta.get("fleetwear.version", "n/a"))),
-            ("seed", esc(meta.get("fleetwear.seed", "n/a"))),
-            ("physics preset", esc(meta.get("fleetwear.preset", "n/a"))),
-            ("CLI overrides", esc(meta.get("fleetwear.overrides", "{}"))),
-            ("report made with fleetwear", esc(__version__))]
-    parts.append(_table(["run", ""], prov))
+    parts.append(life_headline(run))
     for note in run.notes:
         parts.append(f'<p class="muted">Note: {esc(note)}</p>')
+    limit = threshold_db if threshold_db is not None else (cfg.maintenance.threshold_db if cfg else None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        figs = {name_: (cap, fig) for name_, cap, fig in report_figures(run)}
+        if run.final_state is not None:
+            rows = report_worklist(run, due_within_km, threshold_db)
+            parts.append(worklist_section(run, rows, due_within_km, limit, href=worklist_href))
+        load = figs.get("workshop_load")
+        parts.append(workshop_section(run, _img(load[1], "workshop_load", load[0]) if load else ""))
 
     parts.append("<h2>Summary</h2>")
     parts.append(_table(["quantity", "value", "unit"], _summary_rows(s), num_cols=(1,)))
@@ -277,14 +231,15 @@ def render_report(run: RunData) -> str:
     else:
         parts.append('<p class="muted">no field cases</p>')
 
-    parts.append("<h2>Dominant order by diameter band (self-excited wheel-steps)</h2>")
-    parts.append(_band_table(s.get("dominant_order_by_diameter_band") or {}))
+    parts.append(band_section(s.get("dominant_order_by_diameter_band") or {},
+                              figs.get("order_band_map", (None, None))[1]))
 
     parts.append("<h2>Figures</h2>")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for fname, caption, fig in report_figures(run):
+    for fname, (caption, fig) in figs.items():
+        if fname not in SECTION_FIGURES:
             parts.append(_img(fig, fname, caption))
+    if growth_map is not None:
+        parts.append(_growth_map_section(growth_map))
 
     if cfg is not None and (cfg.assumptions or cfg.assumed_defaults_used):
         parts.append("<h2>Assumptions</h2>")
@@ -299,40 +254,89 @@ def render_report(run: RunData) -> str:
             parts.append("<p>Unsourced defaults this config relies on:</p>")
             parts.append(_table(["key", "default", "why"], rows))
 
-    parts.append("<h2>Config (TOML as run)</h2>")
+    parts.append("<h2>Run</h2>")
+    prov = [("run directory", esc(run.label)),
+            ("fleetwear version of the run", esc(meta.get("fleetwear.version", "n/a"))),
+            ("seed", esc(meta.get("fleetwear.seed", "n/a"))),
+            ("physics preset", esc(meta.get("fleetwear.preset", "n/a"))),
+            ("CLI overrides", esc(overrides_words(meta.get("fleetwear.overrides", "{}")))),
+            ("report made with fleetwear", esc(__version__))]
+    parts.append(_table(["run", ""], prov))
     if run.config_error:
         parts.append(f'<p class="fail">The config no longer parses: {esc(run.config_error)}</p>')
-    parts.append(f"<pre>{esc(meta.get('fleetwear.config', ''))}</pre>")
-    parts.append("<h2>Summary (raw JSON)</h2>")
-    parts.append(f"<pre>{esc(json.dumps(s, indent=2))}</pre>")
+    parts.append("<details><summary>Config (TOML as run)</summary>"
+                 f"<pre>{esc(meta.get('fleetwear.config', ''))}</pre></details>")
+    parts.append("<details><summary>Summary (raw JSON, as in summary.json)</summary>"
+                 f"<pre>{esc(json.dumps(s, indent=2))}</pre></details>")
     parts.append(f'<p class="muted">Physics: {esc(CITATION)}</p>')
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
-def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE) -> Path:
+def worklist_path(page: Path) -> Path:
+    """Where :func:`write_report` puts the worklist CSV of the page ``page``:
+    ``worklist.csv`` beside ``report.html``, ``NAME.worklist.csv`` beside any other
+    ``NAME.html`` (two pages in one folder keep their own lists)."""
+    page = Path(page)
+    name = WORKLIST_FILE if page.name == REPORT_FILE else f"{page.stem}.{WORKLIST_FILE}"
+    return page.parent / name
+
+
+def _in_run_dir(folder: Path) -> bool:
+    """Whether ``folder`` is a run directory (its file list is ``fleetwear run``'s)."""
+    return (folder / "run.json").is_file()
+
+
+def _growth_map_section(path) -> str:
+    from ..analysis.growth_map import GrowthMap
+    from ..io.analysis import read_growth_map
+    from ..plots.growth import plot_growth_map
+    df, probe = read_growth_map(path)
+    fig = plot_growth_map(GrowthMap.from_frame(df, probe))
+    return ("<h2>Growth-rate map</h2>" + _img(fig, "growth_map", f"Growth rate of each order over speed and "
+            f"diameter on a round wheel ({esc(Path(path).name)}, <code>fleetwear growth-map</code>; "
+            "docs/wear.md): red grows, blue decays; the lines are f1/f2, 2 f1/f2 and f1/(2 f2)."))
+
+
+def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE, *,
+                 due_within_km: float = DEFAULT_DUE_WITHIN_KM, threshold_db: float | None = None,
+                 worklist_csv: bool | None = None, growth_map=None) -> Path:
     """Write the self-contained report page of ``result`` to ``path`` (to a temporary name,
     then renamed: a reader never sees half a page); returns the path.
 
     ``field_file``: field cases drawn in figure (a) (default: Dong & Cao 2022, Table 1); the
-    field check table itself is the summary's.
+    field check table itself is the summary's. ``due_within_km``, ``threshold_db``: the
+    worklist's horizon and level (default the config's threshold). ``worklist_csv``: also
+    write the worklist as ``worklist.csv`` beside the page (:func:`worklist_path`), linked
+    from it; None (default): yes, except for another page than ``report.html`` inside a run
+    directory (one with ``run.json``: its files are those ``fleetwear run`` writes and
+    ``--force`` replaces, ``worklist.csv`` among them); the page embeds the CSV in any case.
     """
     from ..io.atomic import atomic_replace
     path = Path(path)
+    if worklist_csv is None:      # a run directory's own report.html has its worklist.csv beside it
+        worklist_csv = not _in_run_dir(path.parent) or path.name == REPORT_FILE
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        text = render_report(report_view(result, field_file=field_file))
+        view = report_view(result, field_file=field_file)
+        href = None
+        if worklist_csv and view.final_state is not None:
+            csv = worklist_path(path)
+            write_worklist_csv(report_worklist(view, due_within_km, threshold_db), csv)
+            href = csv.name
+        text = render_report(view, due_within_km=due_within_km, threshold_db=threshold_db,
+                             worklist_href=href, growth_map=growth_map)
     atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     return path
 
 
 def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None, *,
-                 allow_incomplete: bool = False) -> Path:
+                 allow_incomplete: bool = False, **kwargs) -> Path:
     """Write the report of a run directory (default ``run_dir/report.html``); returns its path.
 
     ``allow_incomplete``: also for a run still marked incomplete; otherwise such a run is
-    refused. See :func:`write_report`.
+    refused. ``kwargs``: see :func:`write_report`.
     """
     result = load_run(run_dir, allow_incomplete=allow_incomplete)
     out = Path(out_path) if out_path is not None else Path(run_dir) / REPORT_FILE
-    return write_report(result, out, field_file=field_file)
+    return write_report(result, out, field_file=field_file, **kwargs)

@@ -54,6 +54,8 @@ class RunData:
     summary: dict
     field_cases: pd.DataFrame | None
     notes: list = field(default_factory=list)
+    fleet: pd.DataFrame | None = None     # the sampled fleet (wheels.parquet), None for old runs
+    final_state: pd.DataFrame | None = None  # each wheel's last step (worklist.final_state)
 
     @property
     def label(self) -> str:
@@ -190,8 +192,12 @@ def report_view(result: FleetResult, field_file=DEFAULT_FIELD_FILE) -> RunData:
         field_cases = read_field_cases(field_file)
     lc = result.tables["lifecycle"]
     cols = [c for c in REPORT_LIFECYCLE_COLUMNS if c in lc.column_names]
+    from .worklist import DEFAULT_THRESHOLD_ORDERS, final_state
     path = Path(result.run_dir) if result.run_dir is not None else Path(result.label)
+    orders = (tuple(result.config.maintenance.threshold_orders) if result.config is not None
+              else DEFAULT_THRESHOLD_ORDERS)
     return RunData(path=path, metadata=result.metadata, config=result.config,
                    config_error=result.config_error, lifecycle=lc.select(cols).to_pandas(),
                    events=result.events, profiles=result.profiles, deviation_um=result.deviation_um,
-                   summary=result.summary.to_dict(), field_cases=field_cases, notes=list(result.notes))
+                   summary=result.summary.to_dict(), field_cases=field_cases, notes=list(result.notes),
+                   fleet=result.fleet, final_state=final_state(result, orders))

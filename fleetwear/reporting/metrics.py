@@ -1,0 +1,179 @@
+"""The comparison's metrics, computed per wheel position once, and their Monte Carlo
+confidence intervals by a bootstrap over wheels.
+
+:func:`wheel_stats` reduces a run to per-wheel sums (events, wheel-steps, self-excited
+wheel-steps, finite levels, the lives of :func:`fleetwear.fleet.summary.wheel_lives`);
+:func:`metric_values` turns them, each wheel counted ``weights[i]`` times, into the
+metrics of :data:`METRIC_COLUMNS` with the summary's definitions
+(:mod:`fleetwear.fleet.summary`): with every weight 1 they are the summary's values.
+
+A bootstrap resample draws ``n`` wheel positions with replacement from the ``n`` of the run
+(:func:`resample_weights`: fixed seed; a wheel drawn k times counts k times, its events,
+rows and lives included) and recomputes the metrics. The 2.5 and 97.5 percentiles of the
+resamples are the 95 % interval. Two runs of the same sampled fleet (the same wheel
+positions with the same draws, as runs of configs that differ only in maintenance or
+physics are) are resampled with the **same** draws (a paired bootstrap); others
+independently. The lives' extrapolation rates are kept per position (a position without
+its own rate keeps the whole run's), so the interval is over the sampled fleet, not over
+the extrapolation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+METRIC_COLUMNS = ("reprofilings_per_million_km", "replacements_per_million_km", "mean_life_km",
+                  "mean_life_years", "polygon_level_mean_db", "polygon_level_p95_db",
+                  "share_self_excited")
+"""The metrics, named as the columns of :func:`fleetwear.reporting.compare.compare_runs`."""
+
+STATS_LIFECYCLE_COLUMNS = ("wheel_id", "step", "diameter_mm", "event", "self_excited",
+                           "polygon_level_db", "status")
+"""Lifecycle columns :func:`wheel_stats` reads."""
+
+N_RESAMPLES = 200
+"""Bootstrap resamples of the comparison."""
+
+SEED = 20240613
+"""Seed of the bootstrap draws (fixed: a page is the same each time it is made)."""
+
+FLEET_KEYS = ("wheel_id", "trainset", "car", "position", "daily_km", "diameter_mm", "load_kn",
+              "damping_ratio")
+"""Columns of the sampled fleet that must agree for a paired bootstrap."""
+
+
+@dataclass
+class WheelStats:
+    """Per-wheel sums of a run, wheels in ``wheel_ids`` order (sorted)."""
+
+    wheel_ids: np.ndarray
+    horizon_km: float
+    reprofile: np.ndarray
+    replace: np.ndarray
+    rows: np.ndarray
+    self_excited: np.ndarray
+    level_sum: np.ndarray
+    level_n: np.ndarray
+    level_values: np.ndarray       # the finite levels of all rows
+    level_wheel: np.ndarray        # index (into wheel_ids) of each of them
+    life_km_sum: np.ndarray
+    life_km_n: np.ndarray
+    life_years_sum: np.ndarray
+    life_years_n: np.ndarray
+
+
+def _per_wheel(values, index, ids) -> np.ndarray:
+    return pd.Series(values).groupby(index).sum().reindex(ids, fill_value=0).to_numpy(dtype=float)
+
+
+def wheel_stats(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
+                daily_km=None) -> WheelStats:
+    """Per-wheel sums of a run (lifecycle at least :data:`STATS_LIFECYCLE_COLUMNS` less
+    ``status``), non-finite wheels left out as in the summary."""
+    from ..fleet.summary import wheel_lives, without_nonfinite_wheels
+    lc, ev, _ = without_nonfinite_wheels(lifecycle_df, events_df)
+    wid = lc["wheel_id"].to_numpy(dtype=np.int64)
+    ids = np.unique(wid)
+    n_steps = int(lc["step"].max()) + 1 if len(lc) else 0
+    horizon = min(float(config.run.horizon_km), n_steps * float(config.run.step_km))
+    if ev is not None and len(ev):
+        kind = ev["event"].astype(str).to_numpy()
+        ev_w = ev["wheel_id"].to_numpy(dtype=np.int64)
+        rep = _per_wheel((kind == "reprofile").astype(float), ev_w, ids)
+        rpl = _per_wheel((kind == "replace").astype(float), ev_w, ids)
+    else:
+        rep = rpl = np.zeros(ids.size)
+    se = lc["self_excited"].to_numpy(dtype=bool)
+    level = lc["polygon_level_db"].to_numpy(dtype=float)
+    fin = np.isfinite(level)
+    pos = np.searchsorted(ids, wid)
+    if len(lc):
+        lives, _ = wheel_lives(lc, ev, config, daily_km=daily_km)
+        lw = lives["wheel_id"].to_numpy(dtype=np.int64)
+        km, yr = lives["life_km"].to_numpy(dtype=float), lives["life_years"].to_numpy(dtype=float)
+    else:
+        lw, km, yr = np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    return WheelStats(
+        wheel_ids=ids, horizon_km=horizon, reprofile=rep, replace=rpl,
+        rows=_per_wheel(np.ones(len(lc)), wid, ids), self_excited=_per_wheel(se.astype(float), wid, ids),
+        level_sum=_per_wheel(np.where(fin, level, 0.0), wid, ids),
+        level_n=_per_wheel(fin.astype(float), wid, ids),
+        level_values=level[fin], level_wheel=pos[fin],
+        life_km_sum=_per_wheel(np.where(np.isfinite(km), km, 0.0), lw, ids),
+        life_km_n=_per_wheel(np.isfinite(km).astype(float), lw, ids),
+        life_years_sum=_per_wheel(np.where(np.isfinite(yr), yr, 0.0), lw, ids),
+        life_years_n=_per_wheel(np.isfinite(yr).astype(float), lw, ids))
+
+
+def result_stats(result) -> WheelStats | None:
+    """:func:`wheel_stats` of a :class:`~fleetwear.fleet.result.FleetResult` (None when its
+    config does not parse: no interval then)."""
+    if result.config is None:
+        return None
+    t = result.tables["lifecycle"]
+    lc = t.select([c for c in STATS_LIFECYCLE_COLUMNS if c in t.column_names]).to_pandas()
+    return wheel_stats(lc, result.events, result.config, daily_km=result.daily_km())
+
+
+def _ratio(num, den):
+    return float(num / den) if den > 0 else float("nan")
+
+
+def metric_values(stats: WheelStats, weights=None) -> dict:
+    """The metrics of :data:`METRIC_COLUMNS` with wheel ``i`` counted ``weights[i]`` times
+    (default: once each, the summary's values); NaN where undefined."""
+    w = np.ones(stats.wheel_ids.size) if weights is None else np.asarray(weights, dtype=float)
+    mkm = w.sum() * stats.horizon_km / 1e6
+    lw = w[stats.level_wheel]
+    if stats.level_values.size and lw.sum() > 0:
+        p95 = float(np.percentile(np.repeat(stats.level_values, lw.astype(np.int64)), 95))
+    else:
+        p95 = float("nan")
+    return {
+        "reprofilings_per_million_km": _ratio(w @ stats.reprofile, mkm),
+        "replacements_per_million_km": _ratio(w @ stats.replace, mkm),
+        "mean_life_km": _ratio(w @ stats.life_km_sum, w @ stats.life_km_n),
+        "mean_life_years": _ratio(w @ stats.life_years_sum, w @ stats.life_years_n),
+        "polygon_level_mean_db": _ratio(w @ stats.level_sum, w @ stats.level_n),
+        "polygon_level_p95_db": p95,
+        "share_self_excited": _ratio(w @ stats.self_excited, w @ stats.rows),
+    }
+
+
+def resample_weights(n_wheels: int, n_resamples: int = N_RESAMPLES, seed: int = SEED) -> np.ndarray:
+    """(n_resamples, n_wheels) counts: how often each wheel is drawn in each resample of
+    ``n_wheels`` wheel positions drawn with replacement (a fixed ``seed``)."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, n_wheels, size=(n_resamples, n_wheels)) if n_wheels else \
+        np.zeros((n_resamples, 0), np.int64)
+    return np.stack([np.bincount(d, minlength=n_wheels) for d in draws]) if n_wheels else draws
+
+
+def bootstrap(stats: WheelStats, weights: np.ndarray) -> dict:
+    """The metrics of each resample (rows of ``weights``): ``{metric: (n_resamples,) array}``."""
+    rows = [metric_values(stats, w) for w in weights]
+    return {m: np.array([r[m] for r in rows]) for m in METRIC_COLUMNS}
+
+
+def interval(samples, level: float = 0.95) -> tuple[float, float]:
+    """The central ``level`` interval of bootstrap samples (NaN where none are finite)."""
+    x = np.asarray(samples, dtype=float)
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return float("nan"), float("nan")
+    a = 50.0 * (1.0 - level)
+    return float(np.percentile(x, a)), float(np.percentile(x, 100.0 - a))
+
+
+def same_fleet(a, b) -> bool:
+    """Whether two :class:`~fleetwear.fleet.result.FleetResult` ran the same sampled fleet
+    (equal :data:`FLEET_KEYS` columns of their ``wheels`` tables): then they are paired."""
+    fa, fb = a.fleet, b.fleet
+    if fa is None or fb is None or len(fa) != len(fb):
+        return False
+    cols = [c for c in FLEET_KEYS if c in fa.columns and c in fb.columns]
+    x = fa[cols].sort_values("wheel_id").reset_index(drop=True)
+    y = fb[cols].sort_values("wheel_id").reset_index(drop=True)
+    return bool(x.equals(y))

@@ -1,0 +1,254 @@
+"""What the run report gives a maintenance engineer to act on: the observed/extrapolated life
+sentence, the worklist (page and worklist.csv), the workshop load per month and the cut per
+reprofiling; and the comparison's differences with bootstrap confidence intervals. On the
+small synthetic run directories of test_report (30 wheels x 10 steps), with a sampled fleet."""
+import dataclasses
+import re
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from fleetwear.fleet import load_config, sample_fleet
+from fleetwear.fleet.result import fleet_table
+from fleetwear.reporting import compare_runs, load_run, write_report
+from fleetwear.reporting.compare import METRICS, reading
+from fleetwear.reporting.metrics import metric_values, result_stats
+from fleetwear.reporting.sections import life_sentence
+from fleetwear.reporting.workshop import MONTH_DAYS, cut_stats, monthly_load
+from fleetwear.reporting.worklist import WORKLIST_COLUMNS, final_state, worklist
+from test_report import FIELD, N_STEPS, N_WHEELS, ROOT, STEP_KM, write_run
+
+DUE_KM = 20000.0
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(ROOT / "configs" / "crh3-fleet.toml").with_overrides(
+        wheels=N_WHEELS, horizon_km=N_STEPS * STEP_KM)
+
+
+def with_fleet(run_dir, cfg):
+    """A synthetic run directory with the sampled fleet (wheels.parquet) of ``cfg``."""
+    pq.write_table(fleet_table(cfg, sample_fleet(cfg)), run_dir / "wheels.parquet")
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory, cfg):
+    from fleetwear.io.field import read_field_cases
+    return with_fleet(write_run(tmp_path_factory.mktemp("act") / "base", cfg, read_field_cases(FIELD)), cfg)
+
+
+@pytest.fixture(scope="module")
+def result(run_dir):
+    return load_run(run_dir)
+
+
+# -- the sentence at the top -------------------------------------------------------------
+
+def test_life_sentence_says_what_is_observed():
+    s = {"life_estimate": {"wheels": 1126, "fully_observed": 0}, "mean_wheel_life_years": 8.46}
+    assert life_sentence(s, (330.2, 300.0, 360.0)) == \
+        "0 of 1,126 wheel lives observed; the 8.5-year mean life is extrapolated from 330 simulated days."
+    s["life_estimate"]["fully_observed"] = 26
+    assert life_sentence(s, (330.0, 330.0, 330.0)).startswith(
+        "26 of 1,126 wheel lives observed; the other 1,100 are extrapolated")
+    s["life_estimate"]["fully_observed"] = 1126
+    assert life_sentence(s, (330.0, 330.0, 330.0)) == \
+        "All 1,126 wheel lives observed over 330 simulated days; the mean life is 8.5 years."
+
+
+def test_report_opens_with_the_life_sentence(result, run_dir, tmp_path):
+    page = write_report(result, tmp_path / "report.html").read_text(encoding="utf-8")
+    life = result.summary["life_estimate"]
+    days = N_STEPS * STEP_KM / result.fleet["daily_km"].to_numpy()
+    assert (life["fully_observed"], life["wheels"]) == (0, N_WHEELS + 1)     # wheel 0 replaced once
+    want = (f"0 of {N_WHEELS + 1} wheel lives observed; the "
+            f"{result.summary['mean_wheel_life_years']:.1f}-year mean life is extrapolated from "
+            f"{days.mean():,.0f} simulated days.")
+    assert want in page
+    first_h2 = page.index("<h2>")
+    assert page.index('<div class="headline">') < first_h2 and page.index(want) < first_h2
+    # the order of the sections
+    heads = re.findall(r"<h2>(.*?)</h2>", page)
+    assert heads[:3] == [f"Worklist: wheels to reprofile within {DUE_KM:,.0f} km",
+                         "Workshop load per month", "Summary"]
+    # no Python repr or call anywhere outside the collapsed raw blocks
+    shown = re.sub(r"<details>.*?</details>", "", page, flags=re.S)
+    shown = re.sub(r"data:[^\"]+", "", shown)
+    assert "sample_fleet" not in shown and "argument daily_km" not in shown
+    assert not re.search(r"\b\w+\([\w.=, ]*\)", re.sub(r"<[^>]+>", " ", shown).replace("f₁πD/V", "")), \
+        re.search(r"\b\w+\([\w.=, ]*\)", re.sub(r"<[^>]+>", " ", shown))
+    assert "<details><summary>Summary (raw JSON" in page
+
+
+# -- worklist ----------------------------------------------------------------------------
+
+def test_worklist_rows_and_csv(result, tmp_path):
+    out = write_report(result, tmp_path / "report.html")
+    page = out.read_text(encoding="utf-8")
+    csv = pd.read_csv(tmp_path / "worklist.csv")
+    assert list(csv.columns) == list(WORKLIST_COLUMNS)
+    lc = result.lifecycle
+    last = lc[lc["step"] == lc["step"].max()].set_index("wheel_id")
+    left = 250000.0 - last["distance_since_reprofile_km"]                 # interval_km of the config
+    due = left[left <= DUE_KM].clip(lower=0).sort_values(kind="stable")
+    assert 0 < len(csv) == len(due) < N_WHEELS
+    assert sorted(csv["wheel_id"]) == sorted(due.index)
+    assert csv["due_in_km"].is_monotonic_increasing
+    np.testing.assert_allclose(csv.set_index("wheel_id").loc[due.index, "due_in_km"], due, atol=0.05)
+    assert list(csv["rank"]) == list(range(1, len(csv) + 1))
+    assert (csv["reason"] == "interval due").all()
+    fleet = result.fleet.set_index("wheel_id")
+    for r in csv.itertuples():
+        assert (r.trainset, r.car, r.position) == tuple(fleet.loc[r.wheel_id, ["trainset", "car", "position"]])
+        assert r.due_in_days == pytest.approx(r.due_in_km / fleet.loc[r.wheel_id, "daily_km"], abs=0.01)
+    assert '<a href="worklist.csv">worklist.csv</a>' in page
+    assert 'download="worklist.csv" href="data:text/csv;base64,' in page
+    table = page.split("<h2>Worklist")[1].split("<h2>")[0]
+    assert table.count("<tr>") == min(len(csv), 30) + 1                    # header and rows
+
+
+def test_a_run_directory_gets_its_worklist_csv_and_only_that(tmp_path, cfg):
+    """worklist.csv is one of a run directory's own files (fleet.outdir.RUN_FILES): its
+    report.html writes it; another page there keeps the CSV inside itself."""
+    from fleetwear.fleet.outdir import RUN_FILES
+    assert "worklist.csv" in RUN_FILES
+    run = with_fleet(write_run(tmp_path / "run", cfg), cfg)
+    (run / "run.json").write_text('{"complete": true}', encoding="utf-8")
+    page = write_report(load_run(run), run / "report.html").read_text(encoding="utf-8")
+    assert (run / "worklist.csv").is_file() and 'href="worklist.csv"' in page
+    other = write_report(load_run(run), run / "other.html").read_text(encoding="utf-8")
+    assert not (run / "other.worklist.csv").exists() and 'download="worklist.csv"' in other
+
+
+def test_worklist_threshold_policy(result, cfg):
+    """Above the threshold: due now; below, growing: projected from its last step; the rest
+    and the wheels too far off are not listed."""
+    fin = final_state(result, (10, 30))
+    assert len(fin) == N_WHEELS and fin["step"].eq(N_STEPS - 1).all()
+    pol = dataclasses.replace(cfg, maintenance=dataclasses.replace(cfg.maintenance, interval_km=None,
+                                                                   threshold_db=10.0))
+    fin = fin.assign(threshold_level_db=np.linspace(0.0, 14.5, N_WHEELS),
+                     threshold_growth_db_per_km=np.r_[np.full(N_WHEELS - 5, 5e-4), np.full(5, -1.0)])
+    rows = worklist(fin, pol, fleet=result.fleet, events=result.events, due_within_km=DUE_KM)
+    level = fin.set_index("wheel_id")["threshold_level_db"]
+    above = set(level.index[level > 10.0])
+    projected = set(level.index[(level <= 10.0) & ((10.0 - level) / 5e-4 <= DUE_KM)])
+    assert set(rows["wheel_id"]) == above | projected
+    n = len(above)
+    assert (rows["due_in_km"].iloc[:n] == 0).all() and (rows["reason"].iloc[:n] == "above 10 dB").all()
+    assert rows["threshold_level_db"].iloc[:n].is_monotonic_decreasing    # the worst first
+    assert (rows["reason"].iloc[n:] == "projected to reach 10 dB").all()
+    assert rows["due_in_km"].iloc[n:].is_monotonic_increasing
+    # an interval-policy fleet checked against a level given by hand
+    both = worklist(fin, cfg, fleet=result.fleet, due_within_km=DUE_KM, threshold_db=10.0)
+    assert above <= set(both["wheel_id"])
+
+
+# -- workshop load -----------------------------------------------------------------------
+
+def test_monthly_load_sums_equal_the_event_counts(result):
+    ev = result.events
+    per = result.daily_km()
+    load = monthly_load(ev, STEP_KM, per, None, fleet=result.fleet)
+    kinds = ev["event"].astype(str)
+    assert load["reprofilings"].sum() == (kinds == "reprofile").sum() == 6
+    assert load["replacements"].sum() == (kinds == "replace").sum() == 1
+    assert (load["total"] == load["reprofilings"] + load["replacements"]).all()
+    assert list(load["month"]) == list(range(1, len(load) + 1))
+    for e in ev.itertuples():                                   # each event in its month
+        day = (e.step + 1) * STEP_KM / per[e.wheel_id]
+        row = load.iloc[int(np.ceil(day / MONTH_DAYS)) - 1]
+        assert row["first_day"] < day <= row["last_day"] + 1e-9
+    assert load["trainsets"].max() >= 1
+    s = result.summary["events"]
+    assert (load["reprofilings"].sum(), load["replacements"].sum()) == (s["reprofile"], s["replace"])
+
+
+def test_monthly_load_hand_made():
+    ev = pd.DataFrame({"wheel_id": [0, 1, 1, 0], "step": [0, 0, 3, 9],
+                       "event": ["reprofile", "reprofile", "replace", "reprofile"]})
+    per = pd.Series([1000.0, 2000.0], index=[0, 1])
+    load = monthly_load(ev, 10000.0, per, None, last_day=100.0)
+    # days: 10, 5, 20, 100 -> months 1, 1, 1, 4
+    assert list(load["reprofilings"]) == [2, 0, 0, 1] and list(load["replacements"]) == [1, 0, 0, 0]
+    assert load["last_day"].iloc[-1] == pytest.approx(100.0)
+
+
+def test_cut_stats(result):
+    c = cut_stats(result.events)
+    rep = result.events[result.events["event"].astype(str) == "reprofile"]
+    cut = rep["diameter_before_mm"] - rep["diameter_after_mm"]
+    assert c["cuts"] == 6 and c["mean_mm"] == pytest.approx(cut.mean())
+    assert c["p95_mm"] == pytest.approx(np.percentile(cut, 95))
+    assert cut_stats(None) == {"cuts": 0, "mean_mm": None, "p95_mm": None, "max_mm": None, "total_mm": None}
+
+
+def test_workshop_section_on_the_page(result, tmp_path):
+    page = write_report(result, tmp_path / "report.html").read_text(encoding="utf-8")
+    sec = page.split("<h2>Workshop load per month</h2>")[1].split("<h2>")[0]
+    assert "6 reprofilings and 1 replacements" in sec
+    assert 'alt="workshop_load"' in sec and "95th percentile [mm]" in sec
+
+
+# -- comparison --------------------------------------------------------------------------
+
+def test_metrics_with_unit_weights_are_the_summary(result):
+    s = result.summary
+    v = metric_values(result_stats(result))
+    assert v["reprofilings_per_million_km"] == pytest.approx(s["reprofilings_per_wheel_per_million_km"])
+    assert v["replacements_per_million_km"] == pytest.approx(s["replacements_per_wheel_per_million_km"])
+    assert v["mean_life_km"] == pytest.approx(s["mean_wheel_life_km"])
+    assert v["polygon_level_mean_db"] == pytest.approx(s["polygon_level_db"]["mean"])
+    assert v["polygon_level_p95_db"] == pytest.approx(s["polygon_level_db"]["p95"])
+    assert v["share_self_excited"] == pytest.approx(s["share_self_excited"])
+
+
+def test_a_run_compared_with_itself(result):
+    table, page = compare_runs([result, result])
+    for col, *_ in METRICS:
+        assert table[col + "_delta"].tolist() == [0.0, 0.0]
+        assert table.loc[1, col + "_delta_ci_low"] <= 0.0 <= table.loc[1, col + "_delta_ci_high"]
+    assert table["paired_with_first"].tolist() == [True, True]
+    # resampled independently the interval is not degenerate, and still holds 0
+    table, _ = compare_runs([result, result], paired=False)
+    assert table["paired_with_first"].tolist() == [True, False]
+    lo, hi = table.loc[1, "reprofilings_per_million_km_delta_ci_low"], \
+        table.loc[1, "reprofilings_per_million_km_delta_ci_high"]
+    assert lo < 0.0 < hi
+
+
+def test_compare_deltas_intervals_and_readings(tmp_path, cfg):
+    a = with_fleet(write_run(tmp_path / "baseline", cfg), cfg)
+    b = with_fleet(write_run(tmp_path / "what-if", cfg, order_shift=3, reprofiled=range(0, 12)), cfg)
+    table, page = compare_runs([a, b])
+    assert table["reprofilings_per_million_km"].tolist() == pytest.approx([2.0, 4.0])
+    assert table.loc[1, "reprofilings_per_million_km_delta"] == pytest.approx(2.0)
+    lo, hi = table.loc[1, "reprofilings_per_million_km_delta_ci_low"], \
+        table.loc[1, "reprofilings_per_million_km_delta_ci_high"]
+    assert lo < 2.0 < hi
+    assert table["paired_with_first"].tolist() == [True, True]
+    again, _ = compare_runs([a, b])
+    pd.testing.assert_frame_equal(table, again)                 # a fixed seed
+    want = reading("reprofilings_per_million_km", "what-if", "baseline", 4.0, 2.0, 2.0, lo, hi)
+    assert want.startswith("what-if reprofiles 2 times as often as baseline (4 vs 2 per wheel per 10⁶ km; "
+                           "difference +2, 95 % CI ")
+    assert want.endswith("; within the Monte Carlo noise, the interval contains 0).")   # lo < 0 here
+    assert want in page
+    # shares in %, a dB reading
+    assert reading("share_self_excited", "b", "a", 0.5, 0.4, 0.1, 0.05, 0.15).startswith(
+        "The share of self-excited wheel-steps of b is 10 percentage points higher than a's (50 vs 40 %")
+    assert reading("polygon_level_mean_db", "b", "a", 3.0, 5.5, -2.5, -3.0, 0.5).endswith(
+        "2.5 dB lower than a's (3 vs 5.5 dB re 1 µm; 95 % CI −3 to +0.5; within the Monte Carlo noise, "
+        "the interval contains 0).")
+
+
+def test_two_pages_in_one_folder_keep_their_own_worklists(result, tmp_path):
+    a = write_report(result, tmp_path / "base.html").read_text(encoding="utf-8")
+    write_report(result, tmp_path / "report.html", due_within_km=1e9)
+    assert '<a href="base.worklist.csv">base.worklist.csv</a>' in a
+    assert len(pd.read_csv(tmp_path / "worklist.csv")) == N_WHEELS                 # every wheel due
+    assert len(pd.read_csv(tmp_path / "base.worklist.csv")) < N_WHEELS
