@@ -14,7 +14,7 @@ Its names are imported on first use, so ``import fleetwear`` stays cheap.
 """
 from ._version import CITATION, __version__  # noqa: F401
 
-_API = ("init", "load_config", "run", "load_run", "report", "compare", "FleetConfig",
+_API = ("init", "load_config", "run", "load_run", "report", "compare", "optimise", "sensitivity", "FleetConfig",
         "FleetResult", "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate")
 
 __all__ = ["__version__", "CITATION", *_API]

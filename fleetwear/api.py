@@ -28,8 +28,8 @@ from .errors import UserInputError
 from .fleet.config import FleetConfig
 from .fleet.result import FleetResult, FleetSummary
 
-__all__ = ["init", "load_config", "run", "load_run", "report", "compare", "FleetConfig",
-           "FleetResult", "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate"]
+__all__ = ["init", "load_config", "run", "load_run", "report", "compare", "optimise", "sensitivity",
+           "FleetConfig", "FleetResult", "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate"]
 
 REPORT_FILE = "report.html"
 
@@ -84,7 +84,8 @@ def _client(workers, scheduler):
 
 def run(config, out=None, workers: int | None = None, scheduler: str | None = None,
         progress: bool = True, *, force: bool = False, resume: bool = False,
-        write_report: bool = True, field_file=None, check_invariants: bool = False) -> FleetResult:
+        write_report: bool = True, field_file=None, check_invariants: bool = False,
+        initial_profiles=None) -> FleetResult:
     """Simulate a fleet's wheel lifecycle; returns a :class:`FleetResult`.
 
     Parameters
@@ -105,9 +106,13 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
         Replace an earlier run directory at ``out``, or continue the interrupted one there.
     field_file : path, optional
         Field cases of the field check (default: Dong & Cao 2022, Table 1).
+    initial_profiles : path, optional
+        Measured wheels (``docs/measurements.md``, one campaign): each listed wheel starts
+        from its measured diameter and profile; the others are sampled as usual.
     """
     from .fleet.simulate import run_fleet
     cfg = load_config(config)
+    initial = measured_start(initial_profiles) if initial_profiles is not None else None
     finish = None
     if out is not None and write_report:
         def finish(result):
@@ -115,7 +120,33 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
     with _client(workers, scheduler) as client:
         return run_fleet(cfg, out, progress=progress, force=force, resume=resume, client=client,
                          field_file=field_file, check_invariants=check_invariants,
-                         before_complete=finish)
+                         before_complete=finish, initial_profiles=initial)
+
+
+def validate_growth(preset=None, path=None, *, speed_kmh: float = 300.0, growth_model=None, out=None):
+    """Growth checked against repeated measurements (``docs/measurements.md``): each wheel of
+    the file run by the model from its first campaign to its later ones at ``speed_kmh``;
+    returns the check (hit rate, level error, growth-rate correlation; ``.to_dict()``) and
+    writes its page to ``out`` when given."""
+    from .analysis.growth_check import validate_growth as check
+    from .analysis.studies import checked_speed_kmh, preset_params
+    from .io.paths import check_writable
+    from .presets import DEFAULT_PRESET
+    if out is not None:
+        check_writable(out, "--out", suffix=".html")
+    init()
+    result = check(preset_params(preset or DEFAULT_PRESET), path, checked_speed_kmh(speed_kmh), growth_model)
+    if out is not None:
+        from .reporting.measured import write_growth_check
+        write_growth_check(result.to_dict(), out)
+    return result
+
+
+def measured_start(path) -> dict:
+    """The measured wheels of a measurement CSV (one campaign) on the model's grid, by wheel id."""
+    from .analysis.polygon_growth import N_BINS
+    from .io.measured import on_model_grid, one_per_wheel, read_measurements
+    return one_per_wheel(on_model_grid(read_measurements(path), N_BINS), path)
 
 
 def load_run(run_dir) -> FleetResult:
@@ -125,9 +156,10 @@ def load_run(run_dir) -> FleetResult:
     return read(run_dir)
 
 
-def report(result, path=None, *, field_file=None) -> Path:
+def report(result, path=None, *, field_file=None, growth_map=None) -> Path:
     """Write the self-contained HTML report of ``result`` (a :class:`FleetResult` or a run
-    directory) to ``path`` (default: ``report.html`` in its run directory); returns the path."""
+    directory) to ``path`` (default: ``report.html`` in its run directory); returns the path.
+    ``growth_map``: a ``fleetwear growth-map`` Parquet file, drawn in its own section."""
     from .reporting.html import write_report
     from .reporting.rundir import DEFAULT_FIELD_FILE
     if not isinstance(result, FleetResult):
@@ -136,7 +168,11 @@ def report(result, path=None, *, field_file=None) -> Path:
         if result.run_dir is None:
             raise UserInputError("path", None, "a file to write (an in-memory run has no run directory)")
         path = Path(result.run_dir) / REPORT_FILE
-    return write_report(result, path, field_file=DEFAULT_FIELD_FILE if field_file is None else field_file)
+    if growth_map is not None:
+        from .io.analysis import read_growth_map
+        read_growth_map(growth_map)            # a bad file: one line, before anything is written
+    return write_report(result, path, field_file=DEFAULT_FIELD_FILE if field_file is None else field_file,
+                        growth_map=growth_map)
 
 
 def compare(results, path=None, *, field_file=None):
@@ -149,3 +185,55 @@ def compare(results, path=None, *, field_file=None):
         from .io.atomic import atomic_replace
         atomic_replace(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     return table
+
+
+def _space(space):
+    from .decide.evaluate import OUTPUTS
+    from .decide.space import Space, load_space
+    return space if isinstance(space, Space) else load_space(space, outputs_allowed=OUTPUTS)
+
+
+def _bar(total: int, progress: bool, desc: str):
+    import sys
+
+    from tqdm import tqdm
+    return tqdm(total=total, unit="run", desc=desc, dynamic_ncols=True,
+                disable=not progress or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty()))
+
+
+def optimise(config, space, out=None, workers=None, scheduler=None, trials=None, progress=True) -> dict:
+    """Search the maintenance policy of ``config`` over ``space`` (a space TOML path or a
+    :class:`~fleetwear.decide.space.Space`; ``docs/optimise.md``): each trial a fleet run with
+    the config's seed. With ``out``, writes the trials (Parquet), the Pareto front (PNG), a page
+    and the best policy as ``best.toml`` there. Returns the summary (what ``--json`` prints)."""
+    import dataclasses
+
+    from .decide.optimise import optimise as search
+    from .decide.outputs import optimisation_summary, write_optimisation
+    cfg, sp = load_config(config), _space(space)
+    if trials is not None:
+        from .decide.space import MAX_TRIALS
+        if isinstance(trials, bool) or not 1 <= int(trials) <= MAX_TRIALS:
+            raise UserInputError("--trials", trials, f"an integer in 1..{MAX_TRIALS}")
+        sp = dataclasses.replace(sp, trials=int(trials))
+    with _client(workers, scheduler) as client, _bar(sp.trials, progress, f"{cfg.name}: trials") as bar:
+        opt = search(cfg, sp, client=client, on_trial=bar.update)
+    return write_optimisation(opt, cfg, out) if out is not None else optimisation_summary(opt, cfg)
+
+
+def sensitivity(config, space, out=None, workers=None, scheduler=None, samples=None, progress=True) -> dict:
+    """Sobol indices (first-order and total, bootstrap intervals) of the fleet outputs of
+    ``config`` over the inputs of ``space``; with ``out``, writes the indices and the samples
+    (Parquet), a bar chart and a page there. Returns the summary (what ``--json`` prints)."""
+    import dataclasses
+
+    from .decide.outputs import sensitivity_summary, write_sensitivity
+    from .decide.sensitivity import runs_needed
+    from .decide.sensitivity import sensitivity as analyse
+    cfg, sp = load_config(config), _space(space)
+    if samples is not None:
+        from .decide.space import power_of_two
+        sp = dataclasses.replace(sp, samples=power_of_two("--samples", samples))
+    with _client(workers, scheduler) as client, _bar(runs_needed(sp), progress, f"{cfg.name}: runs") as bar:
+        sens = analyse(cfg, sp, client=client, on_sample=bar.update)
+    return write_sensitivity(sens, cfg, sp, out) if out is not None else sensitivity_summary(sens, cfg, sp)

@@ -48,7 +48,7 @@ def test_docs_example_runs_and_reads_back(doc_run):
     assert len(result.lifecycle) == 16 * 2 and result.summary.wheels == 16
     assert sorted(p.name for p in (d / "runs" / "base").iterdir()) == sorted(
         ["lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet", "summary.json",
-         "report.html", "run.json"])
+         "report.html", "worklist.csv", "run.json"])
     assert (d / "runs" / "compare.html").read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
     assert (d / "runs" / "base-report.html").is_file()
     assert list(ns["table"]["run"]) == ["base", "threshold-0db"]

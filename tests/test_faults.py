@@ -228,7 +228,7 @@ def test_a_full_disk_keeps_what_was_committed_and_resume_continues(base, referen
     calls = {"n": 0}
 
     def write(self, columns):
-        if "shard=00001" in str(self.path) and "part-000002" in str(self.path):
+        if self.path.parent.name == "shard=1" and self.path.name == "part-000002.parquet":
             raise OSError(28, "No space left on device", str(self.path))
         calls["n"] += 1
         return real(self, columns)

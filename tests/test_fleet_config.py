@@ -1,6 +1,7 @@
 """Fleet config: the shipped files load, and every bad input names its key path."""
 import dataclasses
 import math
+import os
 import re
 from pathlib import Path
 
@@ -145,12 +146,14 @@ def test_overrides_and_preset_overrides():
     assert cfg.physics.parameters.damping_ratio_default == 0.08
     assert cfg.physics.overrides == (("damping_ratio_default", 0.08),)
     assert any("physics.overrides" in a for a in cfg.physics.parameters.assumptions)
-    o = cfg.with_overrides(wheels=130, horizon_km=1e5, seed=7, threads=3)
+    o = cfg.with_overrides(wheels=130, horizon_km=1e5, seed=7, threads=1)
     assert o.fleet.wheels == 130 and o.fleet.trainsets == 3
-    assert (o.run.horizon_km, o.run.seed, o.run.threads) == (1e5, 7, 3)
+    assert (o.run.horizon_km, o.run.seed, o.run.threads) == (1e5, 7, 1)
     assert o.run.horizon_years is None
     assert dict(o.overrides) == {"fleet.wheels": 130, "run.horizon_km": 1e5, "run.seed": 7,
-                                 "run.threads": 3}
+                                 "run.threads": 1}
+    with pytest.raises(UserInputError, match="--threads"):        # more than this machine's CPUs
+        cfg.with_overrides(threads=(os.cpu_count() or 1) + 1)
     assert cfg.fleet.wheels == 100  # the original is unchanged
     assert o.parquet_metadata()["fleetwear.seed"] == "7"
     assert cfg.with_overrides() == cfg
@@ -362,8 +365,9 @@ def test_defaults_come_from_one_table():
 
 # -- a resolved config written back and read again ---------------------------------------
 
-FLEET_FILES = sorted(p for p in (ROOT / "configs").glob("*.toml") if p.name != "calibration-targets.toml")
-CLI = {"wheels": 130, "horizon_km": 1.2e5, "seed": 7, "threads": 2, "shard_wheels": 50}
+FLEET_FILES = sorted(p for p in (ROOT / "configs").glob("*.toml")
+                     if p.name != "calibration-targets.toml" and not p.name.endswith("-space.toml"))
+CLI = {"wheels": 130, "horizon_km": 1.2e5, "seed": 7, "threads": 1, "shard_wheels": 50}
 
 
 def fields_of(cfg: FleetConfig) -> dict:

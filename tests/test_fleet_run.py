@@ -137,7 +137,7 @@ def test_outputs_schemas_and_metadata(base, run_a):
     cfg = load_config(base / "tiny.toml")
     # the tables are partitioned datasets: shard=K/part-S.parquet, one row group per step
     assert [str(p.relative_to(out)) for p in dataset_files(out / "lifecycle.parquet")] == \
-        ["lifecycle.parquet/shard=00000/part-000000.parquet"]
+        ["lifecycle.parquet/shard=0/part-000000.parquet"]
     lc = read_table(out / "lifecycle.parquet")
     assert lc.schema.equals(LIFECYCLE_SCHEMA, check_metadata=False)
     assert lc.num_rows == N_WHEELS * N_STEPS
@@ -160,8 +160,10 @@ def test_outputs_schemas_and_metadata(base, run_a):
         assert meta["fleetwear.growth_model"] == "closed-loop" and "prediction" in meta["fleetwear.growth_model_kind"]
     df = lc.to_pandas()
     assert set(df["step"]) == set(range(N_STEPS))
-    assert np.all(np.isnan(df.loc[~df["self_excited"], "frequency_hz"]))
-    assert df["dominant_order"].between(10, 40).all()
+    # null (NaN in pandas) exactly where not self-excited (tests/test_other_readers.py: duckdb, polars)
+    assert df["frequency_hz"].isna().eq(~df["self_excited"]).all()
+    assert df["dominant_order"].isna().eq(~df["self_excited"]).all()
+    assert df.loc[df["self_excited"], "dominant_order"].between(10, 40).all()
     assert (df["mean_wear_mm"] > 0).all()
     assert len(df["order_levels_db"].iloc[0]) == 40
     assert (df["status"].astype(str) == "ok").all()

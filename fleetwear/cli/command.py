@@ -25,6 +25,15 @@ def add_operating(p, speed: bool = True) -> None:
     p.add_argument("--damping-ratio", type=float, help="modal damping ratio ξ [-] (preset default)")
 
 
+def add_cluster(p, what: str) -> None:
+    """``--workers N`` | ``--scheduler ADDR``: run ``what`` on Dask (docs/scale-out.md)."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help=f"run the {what} on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", metavar="ADDR",
+                       help=f"run the {what} on the Dask cluster at ADDR (tcp://HOST:PORT)")
+
+
 def add_preset(p, default=None) -> None:
     from ..presets import DEFAULT_PRESET
     p.add_argument("--preset", default=default or DEFAULT_PRESET,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .. import api
 from ..errors import UserInputError
-from .command import Command
+from .command import Command, add_cluster
 from .output import emit
 
 DEFAULT_REPORTS_DIR = Path("reports")
@@ -49,22 +49,23 @@ def _args_run(p):
     p.add_argument("--seed", type=int, help="random seed (overrides run.seed)")
     p.add_argument("--threads", type=int, help="CPU threads of the engine (overrides run.threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N",
-                       help="run the shards on a local Dask cluster of N worker processes")
-    where.add_argument("--scheduler", metavar="ADDR",
-                       help="run the shards on the Dask cluster at ADDR (tcp://HOST:PORT)")
+    add_cluster(p, "shards")
     p.add_argument("--shard-wheels", type=int, metavar="N",
                    help="wheels per shard (overrides run.shard_wheels; default: the fleet "
                         "spread over the workers, at most 4096)")
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted run in --out from its last checkpoint")
+    p.add_argument("--initial-profiles", metavar="FILE",
+                   help="measured wheels (CSV, docs/measurements.md): each listed wheel starts from its "
+                        "measured diameter and profile")
     p.add_argument("--yes", action="store_true",
                    help=f"run even when the estimated time is above {MAX_ESTIMATE_H:g} h")
 
 
 def _args_report(p):
     p.add_argument("dir", help="run directory (written by `fleetwear run`)")
+    p.add_argument("--growth-map", metavar="FILE",
+                   help="also draw this growth-rate map (a .parquet of `fleetwear growth-map`)")
 
 
 def _args_compare(p):
@@ -122,7 +123,8 @@ def cmd_run(args):
     try:
         with contextlib.redirect_stdout(sys.stderr):
             result = api.run(cfg, out, workers=args.workers, scheduler=args.scheduler,
-                             progress=not args.no_progress, force=args.force, resume=args.resume)
+                             progress=not args.no_progress, force=args.force, resume=args.resume,
+                             initial_profiles=args.initial_profiles)
     except KeyboardInterrupt:
         sys.stderr.write(_interrupted(args, out) + "\n")
         raise
@@ -150,7 +152,7 @@ def cmd_run(args):
 
 def cmd_report(args):
     run_dir = _run_dir(args.dir, "DIR")
-    out = api.report(api.load_run(run_dir), run_dir / "report.html")
+    out = api.report(api.load_run(run_dir), run_dir / "report.html", growth_map=args.growth_map)
     emit({"report": str(out)}, args.json, f"wrote {out}")
     return 0
 

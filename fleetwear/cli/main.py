@@ -1,5 +1,6 @@
-"""The ``fleetwear`` command line. Each subcommand takes ``--json`` and then prints one
-JSON object to stdout. A user's mistake gives one line on stderr and exit code 2."""
+"""The fleetwear command line. Each subcommand takes --json and then prints one JSON object
+to stdout; progress bars and messages go to stderr. A user's mistake gives one line on stderr
+and exit code 2."""
 from __future__ import annotations
 
 import argparse
@@ -7,12 +8,14 @@ import contextlib
 import os
 import sys
 
+from .. import _taichi
 from .._version import __version__
 from ..errors import RunFailed, UserInputError
-from . import fleet_commands, output, tool_commands, wheel_commands
+from . import decide_commands, fleet_commands, output, tool_commands, wheel_commands
 
 COMMANDS = {c.name: c for c in (*tool_commands.COMMANDS[:1], *wheel_commands.COMMANDS,
-                                *tool_commands.COMMANDS[1:], *fleet_commands.COMMANDS)}
+                                *tool_commands.COMMANDS[1:], *fleet_commands.COMMANDS,
+                                *decide_commands.COMMANDS)}
 """Every subcommand (:class:`~fleetwear.cli.command.Command`), in ``--help`` order."""
 
 
@@ -47,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     output.STDOUT[0] = sys.stdout
+    _taichi.console()   # before the redirect below and before Taichi is imported
     try:
         with contextlib.redirect_stdout(sys.stderr):
             return int(COMMANDS[args.command].run(args) or 0)

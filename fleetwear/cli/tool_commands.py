@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import api
+from .. import _taichi, api
 from ..errors import UserInputError
 from ..io.paths import check_writable
 
@@ -38,6 +38,7 @@ def _args_calibrate(p):
     p.add_argument("--name", help="name of the new preset (default: the --out file's stem)")
     p.add_argument("--starts", type=int, default=16, help="number of least-squares starts")
     p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (fits done) on stderr")
 
 
 def cmd_calibrate(args):
@@ -53,7 +54,8 @@ def cmd_calibrate(args):
         raise UserInputError("--starts", args.starts, f"an integer in 1..{MAX_STARTS}")
     if not 0 <= args.seed <= MAX_SEED:
         raise UserInputError("--seed", args.seed, f"an integer in 0..{MAX_SEED}")
-    res = calibrate(start, targets, args.name or out.stem, starts=args.starts, seed=args.seed)
+    res = calibrate(start, targets, args.name or out.stem, starts=args.starts, seed=args.seed,
+                    progress=not args.no_progress)
     res.params.save(out)
     rows = [{"target": r.label, "achieved": r.achieved, "residual": r.residual, "met": r.met,
              "detail": r.detail} for r in res.reports]
@@ -80,6 +82,7 @@ def _args_demo(p):
     p.add_argument("--no-paper", action="store_true", help="skip the paper's figures (the slowest part)")
     p.add_argument("--wheels", type=int, help="fleet run: number of wheels (overrides fleet.wheels)")
     p.add_argument("--horizon-km", type=float, help="fleet run: simulated mileage [km] (overrides run.horizon_km)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (stages, figures, fleet steps) on stderr")
 
 
 def cmd_demo(args):
@@ -94,30 +97,46 @@ def cmd_demo(args):
     if not args.no_fleet:  # the shipped config with --wheels/--horizon-km, checked before any work
         cfg = api.load_config(demo_config_path(), wheels=args.wheels, horizon_km=args.horizon_km)
     out = check_writable(args.out, "--out", directory=True)
-    (out / "stability").mkdir(parents=True, exist_ok=True)
-    path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
-    pts = stability.hopf_points(params, "beta", load_n=params.wheel_load_n_default)
-    found = {} if args.no_paper else paper.reproduce(params, out / "paper")
-    obj = {"figures": [str(path)], "hopf_beta": [p["value"] for p in pts], "paper": list(found)}
-    lines = [f"wrote {path}; Hopf points in β: " + ", ".join(f"{p['value']:.4f}" for p in pts)]
-    if found:
-        lines.append(f"wrote the paper's figures into {out / 'paper'}")
-    if cfg is not None:
-        s = api.run(cfg, out / cfg.name, progress=True, force=True).summary
-        obj["fleet"] = {"out": str(out / cfg.name), "field_check_ok": s.field_check_ok,
-                        "wall_time_s": s.wall_time_s}
-        lines.append(f"wrote the fleet run {out / cfg.name} in {s.wall_time_s:.0f} s "
-                     f"(field check {'ok' if s.field_check_ok else 'NOT ok'})")
+    show = not args.no_progress
+    stages = ["stability figure"] + ["paper figures"] * (not args.no_paper) + ["fleet run"] * (cfg is not None)
+    if show and len(stages) > 1 and not _taichi.is_initialised():
+        # Taichi's banner now, not across the bars; with the threads the first stage would take
+        _taichi.init(None if not args.no_paper else cfg.run.threads)
+    with paper.progress_bar(len(stages), "demo", "stage", show) as bar:
+        bar.set_postfix_str(stages[0], refresh=True)
+        (out / "stability").mkdir(parents=True, exist_ok=True)
+        path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
+        pts = stability.hopf_points(params, "beta", load_n=params.wheel_load_n_default)
+        bar.update()
+        found = {}
+        if not args.no_paper:
+            bar.set_postfix_str("paper figures", refresh=True)
+            found = paper.reproduce(params, out / "paper", progress=show)
+            bar.update()
+        obj = {"figures": [str(path)], "hopf_beta": [p["value"] for p in pts], "paper": list(found)}
+        lines = [f"wrote {path}; Hopf points in β: " + ", ".join(f"{p['value']:.4f}" for p in pts)]
+        if found:
+            lines.append(f"wrote the paper's figures into {out / 'paper'}")
+        if cfg is not None:
+            bar.set_postfix_str("fleet run", refresh=True)
+            s = api.run(cfg, out / cfg.name, progress=show, force=True).summary
+            bar.update()
+            obj["fleet"] = {"out": str(out / cfg.name), "field_check_ok": s.field_check_ok,
+                            "wall_time_s": s.wall_time_s}
+            lines.append(f"wrote the fleet run {out / cfg.name} in {s.wall_time_s:.0f} s "
+                         f"(field check {'ok' if s.field_check_ok else 'NOT ok'})")
     emit(obj, args.json, "\n".join(lines))
 
 
 def _args_bench(p):
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (cases done) or lines on stderr")
 
 
 def cmd_bench(args):
     from .. import bench
-    return bench.main(["--quick"] if args.quick else [], stdout=real_stdout())
+    argv = ["--quick"] * args.quick + ["--quiet"] * args.no_progress
+    return bench.main(argv, stdout=real_stdout())
 
 
 COMMANDS = (

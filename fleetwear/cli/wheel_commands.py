@@ -104,9 +104,28 @@ def _args_validate(p):
     p.add_argument("--distance-km", type=float, default=50000.0, help="distance each case is run [km]")
     add_growth_model(p)
     add_wear_law(p)
+    p.add_argument("--growth", metavar="FILE",
+                   help="instead: check growth against two or more measurement campaigns of the same "
+                        "wheels (CSV, docs/measurements.md)")
+    p.add_argument("--speed-kmh", type=float, default=300.0,
+                   help="--growth: the wheels' operating speed between the campaigns [km/h]")
+    p.add_argument("--out", help="--growth: also write an HTML page to this .html file")
+
+
+def cmd_validate_growth(args):
+    r = api.validate_growth(args.preset, args.growth, speed_kmh=args.speed_kmh, growth_model=args.growth_model,
+                            out=args.out)
+    corr = "n/a" if r.growth_correlation is None else f"{r.growth_correlation:+.2f}"
+    text = "\n".join([f"{r.file}: {r.pairs} wheel(s): dominant order hit rate {r.hit_rate:.0%}, mean level "
+                      f"error {r.level_error_db:.1f} dB, growth-rate correlation {corr}"]
+                     + [f"  wheel {w['wheel_id']}: measured order {w['measured_order']}, predicted "
+                        f"{w['predicted_order']}, level error {w['level_error_db']:.1f} dB" for w in r.wheels])
+    emit(r, args.json, text)
 
 
 def cmd_validate(args):
+    if args.growth is not None:
+        return cmd_validate_growth(args)
     r = api.validate(args.preset, args.field, revolutions=args.revolutions, distance_km=args.distance_km,
                      growth_model=args.growth_model, wear_law=args.wear_law)
     text = "\n".join(f"[{'ok' if c['ok'] else 'FAIL'}] {c['case']}: order {c['predicted_order']} "
@@ -260,6 +279,7 @@ def _args_paper(p):
     add_wear_law(p)
     p.add_argument("--aligned-revolutions", type=int, default=2,
                    help="fig10bi, coherent-bound: revolutions binned apart and phase-aligned")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (figures done) on stderr")
 
 
 def cmd_paper(args):
@@ -279,7 +299,7 @@ def cmd_paper(args):
                     "distance_km": require_positive("--distance-km", args.distance_km),
                     "growth_model": args.growth_model, "aligned_revolutions": args.aligned_revolutions}
     check_writable(args.out, "--out", directory=True)
-    found = paper.reproduce(params, args.out, only, wear_options=wear_options)
+    found = paper.reproduce(params, args.out, only, wear_options=wear_options, progress=not args.no_progress)
     emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
          f"wrote {', '.join(found)} into {args.out}")
 

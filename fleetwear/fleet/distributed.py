@@ -83,7 +83,8 @@ def connect(workers: int | None = None, scheduler: str | None = None):
         cluster.close()
 
 
-def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invariants: bool) -> dict:
+def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invariants: bool,
+                initial=None) -> dict:
     """One shard on a worker (see the module docstring)."""
     import sys
 
@@ -92,11 +93,11 @@ def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invar
     # banners (printed when it is imported and initialised here) go to stderr instead
     with _TASK_LOCK, contextlib.redirect_stdout(sys.stderr):
         return run_shard(config, run_dir, spec, line_method=line_method,
-                         check_invariants=check_invariants)
+                         check_invariants=check_invariants, initial=initial)
 
 
 def run_shards(client, config, run_dir, layout, *, line_method: str, check_invariants: bool = False,
-               progress: bool = True) -> list[dict]:
+               progress: bool = True, initial=None) -> list[dict]:
     """Run every shard of ``layout`` as a task on ``client``'s cluster; returns their result
     dicts in shard order. Shards already complete return at once (``--resume``)."""
     import sys
@@ -104,7 +105,9 @@ def run_shards(client, config, run_dir, layout, *, line_method: str, check_invar
     from distributed import KilledWorker, as_completed
     from tqdm import tqdm
     token = uuid.uuid4().hex[:8]
+    initial = initial or {}
     futures = [client.submit(_shard_task, config, None if run_dir is None else str(run_dir), spec, line_method, check_invariants,
+                             {w: m for w, m in initial.items() if spec.first_wheel <= w < spec.first_wheel + spec.n_wheels},
                              key=f"fleetwear-shard-{spec.index:05d}-{token}", pure=False, retries=1)
                for spec in layout]
     index = {f.key: spec.index for f, spec in zip(futures, layout)}

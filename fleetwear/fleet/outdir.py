@@ -14,7 +14,7 @@ from .config import FleetConfig
 
 
 RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet",
-             "summary.json", "report.html", "run.json")
+             "summary.json", "report.html", "worklist.csv", "run.json")
 """Entries of a complete run directory, as :func:`fleetwear.run` writes them (the three
 step tables are dataset directories, see :mod:`fleetwear.io.parquet`)."""
 

@@ -69,9 +69,9 @@ def shard_layout(n_wheels: int, shard_wheels: int) -> list[ShardSpec]:
 def _remove_uncommitted(run_dir: Path, shard: int, next_step: int) -> None:
     """Delete the parts of ``shard`` from ``next_step`` on (and hidden temporaries): what an
     interrupted interval may have left; they are written again."""
-    from ..io.parquet import part_first_step
+    from ..io.parquet import part_first_step, shard_dir
     for name in TABLES:
-        d = run_dir / f"{name}.parquet" / f"shard={shard:05d}"
+        d = shard_dir(run_dir / f"{name}.parquet", shard)
         if not d.is_dir():
             continue
         for p in d.iterdir():
@@ -91,19 +91,35 @@ def _read_committed(run_dir: Path, shard: int, before_step: int) -> dict[str, li
     rows: they were computed by the interrupted process)."""
     import pyarrow.parquet as pq
 
-    from ..io.parquet import dataset_files, part_first_step
+    from ..io.parquet import dataset_files, part_first_step, shard_dir
     out = {name: [] for name in TABLES}
     for name in TABLES:
-        d = run_dir / f"{name}.parquet" / f"shard={shard:05d}"
+        d = shard_dir(run_dir / f"{name}.parquet", shard)
         if d.is_dir():
             for p in dataset_files(d.parent):
                 if p.parent == d and part_first_step(p) < before_step:
-                    out[name].append(pq.read_table(p))
+                    out[name].append(_as_written_now(name, pq.read_table(p)))
     return out
 
 
+def _as_written_now(name: str, table):
+    """A committed lifecycle part in today's schema: a part of a run interrupted before
+    ``frequency_hz`` and ``dominant_order`` became nullable (NaN, and an order where nothing
+    vibrated) gets nulls where not self-excited, so a resumed shard's rows are one table."""
+    if name != "lifecycle" or table.schema.field("frequency_hz").nullable:
+        return table
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    from ..io.parquet import LIFECYCLE_SCHEMA, to_table
+    cols = {c: table[c] for c in LIFECYCLE_SCHEMA.names if c in table.column_names}
+    cols["dominant_order"] = pc.if_else(table["self_excited"], table["dominant_order"].cast(pa.int16()),
+                                        pa.scalar(None, pa.int16()))
+    return to_table(cols, LIFECYCLE_SCHEMA)          # NaN f1 -> null; missing columns defaulted
+
+
 def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invariants: bool = False,
-              on_step=None) -> dict:
+              on_step=None, initial=None) -> dict:
     """Simulate shard ``spec`` over the whole horizon; returns ``{"shard", "threads",
     "profile_wheels", "steps_run", "tables"}``, ``tables`` mapping each of :data:`TABLES`
     to the shard's rows as one :class:`pyarrow.Table` (all steps, in step order).
@@ -114,7 +130,8 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
 
     Taichi is initialised once per process (:func:`fleetwear._taichi.init`, ``run.threads``)
     when the first shard of the process builds its engine. ``on_step(1)`` is called after
-    every step (a progress bar).
+    every step (a progress bar). ``initial``: measured starting profiles by wheel id
+    (:class:`fleetwear.io.measured.Measurement`); the shard takes those of its wheels.
     """
     import pyarrow as pa
 
@@ -141,7 +158,8 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
 
     if start >= n_steps:
         return result(0)
-    sim = ShardSimulator(config, spec.wheel_id, line_method)
+    mine = {w: m for w, m in (initial or {}).items() if spec.first_wheel <= w < spec.first_wheel + spec.n_wheels}
+    sim = ShardSimulator(config, spec.wheel_id, line_method, initial=mine)
     if state is None:
         state = sim.initial_state()
     if run_dir is not None:

@@ -12,7 +12,7 @@ each of the ``run.n_steps`` mileage steps of ``run.step_km``:
    and as many substeps as the closed loop's step control asks for (``windows``); a
    wheel's rows depend on its own state only, not on its shard (``docs/wear.md``);
 3. measures the wheel: self-excited or not and locked or not (the step's last window),
-   the creep-force line f1 (NaN when not self-excited), the order spectrum of the profile,
+   the creep-force line f1 (null when not self-excited), the order spectrum of the profile,
    the dominant order in 10-40 and its amplitude and level (dB re 1 µm), the levels of
    orders 1-40;
 4. applies the maintenance policy (:func:`plan_maintenance`).
@@ -41,7 +41,9 @@ What a lifecycle row holds
 The wheel's state at the **end** of the step, after maintenance: ``diameter_mm``, the
 distances, ``dominant_order``, ``polygon_amplitude_um``, ``polygon_level_db`` and
 ``order_levels_db`` describe the profile the wheel leaves the step with (after a
-reprofile: the residual; after a replacement: the new wheel). ``speed_kmh``,
+reprofile: the residual; after a replacement: the new wheel); ``dominant_order`` is given
+only where the wheel is self-excited (null elsewhere, like ``frequency_hz``:
+:mod:`fleetwear.io.schema`, *Nulls*). ``speed_kmh``,
 ``self_excited``, ``frequency_hz`` and ``mean_wear_mm`` describe the step's window. The
 level that triggered a reprofile is in the events table (``polygon_level_db``: the
 dominant order's level before the cut). ``distance_km`` counts from the start of the run
@@ -60,7 +62,8 @@ however the run is split (``docs/scale-out.md``).
 
 Non-finite wheels: a wheel whose diameter, profile or wear goes NaN or infinite is flagged
 (``status`` = ``nonfinite``) from that step on and frozen: a round wheel stands in for it
-in later windows, its measured columns are NaN, it gets no maintenance and its distance
+in later windows, its measured columns are NaN (``frequency_hz`` and ``dominant_order``
+null), it gets no maintenance and its distance
 stops. The other wheels go on unchanged; the summary counts and leaves out such wheels.
 
 Outputs: :func:`run_fleet` returns a :class:`~fleetwear.fleet.result.FleetResult` that holds
@@ -68,7 +71,7 @@ the tables in memory (``lifecycle``, ``events``, ``profiles``: the deviation of 
 of wheels every step, and ``wheels``: the sampled fleet) and the summary, computed from
 those tables, not read back. With an ``out_dir`` it also writes a run directory (read back
 with :func:`fleetwear.load_run`): each table as a partitioned dataset
-``<table>.parquet/shard=K/part-S.parquet`` (one part per shard and interval of
+``<table>.parquet/shard=K/part-S.parquet`` (K not zero-padded; one part per shard and interval of
 ``run.checkpoint_every`` steps, one row group per step; :mod:`fleetwear.fleet.shards`),
 ``wheels.parquet``, ``summary.json`` and ``run.json`` (and ``report.html``, written by
 :func:`fleetwear.run` through the ``before_complete`` hook). The directory is written in
@@ -85,10 +88,12 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 
 from .._version import __version__
 from ..analysis.single import DEFAULT_LINE_METHOD, check_line_method
+from ..errors import UserInputError
 from ..io.field import read_field_cases
 from ..io.parquet import full_dictionaries
 from . import checkpoint as ck
@@ -114,7 +119,7 @@ LINE_RECORD_EVERY = 16
 
 def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
                     check_invariants: bool = False, line_method: str = DEFAULT_LINE_METHOD,
-                    client=None) -> tuple[dict, dict]:
+                    client=None, initial=None) -> tuple[dict, dict]:
     """Simulate ``config``; returns ``(tables, info)``.
 
     ``tables`` maps ``lifecycle``, ``events`` and ``profiles`` to :class:`pyarrow.Table`
@@ -133,13 +138,14 @@ def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
     if client is not None:
         from .distributed import run_shards
         results = run_shards(client, config, run_dir, layout, line_method=line_method,
-                             check_invariants=check_invariants, progress=progress)
+                             check_invariants=check_invariants, progress=progress, initial=initial)
     else:
         results = []
         bar = _progress(config, progress, total=config.run.n_steps * len(layout))
         for spec in layout:
             results.append(sh.run_shard(config, run_dir, spec, line_method=line_method,
-                                        check_invariants=check_invariants, on_step=bar.update))
+                                        check_invariants=check_invariants, on_step=bar.update,
+                                        initial=initial))
         bar.close()
     tables = {name: full_dictionaries(pa.concat_tables([r["tables"][name] for r in results]))
               for name in sh.TABLES}
@@ -196,11 +202,35 @@ def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=Non
     return summarise_tables(config, tables, daily, default_field_cases(field_file), wall_time_s)
 
 
+def _checked_initial(config: FleetConfig, initial) -> dict:
+    """Measured starting profiles by wheel id, every id a wheel of the fleet."""
+    initial = dict(initial or {})
+    bad = [w for w in initial if not 0 <= int(w) < config.fleet.wheels]
+    if bad:
+        raise UserInputError("--initial-profiles", f"wheel_id {bad[0]}",
+                             f"wheel ids of the fleet, 0..{config.fleet.wheels - 1}")
+    return initial
+
+
+def _fingerprint(initial: dict) -> str | None:
+    """sha256 of measured starting profiles (None without)."""
+    if not initial:
+        return None
+    import hashlib
+    h = hashlib.sha256()
+    for w in sorted(initial):
+        m = initial[w]
+        h.update(f"{w}:{m.diameter_mm!r}:".encode())
+        h.update(np.asarray(m.deviation_um, dtype=float).tobytes())
+    return h.hexdigest()
+
+
 def _write_wheels(out: Path, table: pa.Table, config: FleetConfig) -> None:
     import pyarrow.parquet as pq
 
     from ..io.atomic import atomic_replace
-    meta = {**config.parquet_metadata(), "fleetwear.version": __version__}
+    from ..io.schema import columns_metadata
+    meta = {**config.parquet_metadata(), "fleetwear.version": __version__, **columns_metadata(table.schema)}
     t = table.replace_schema_metadata({k.encode(): str(v).encode() for k, v in meta.items()})
     atomic_replace(out / WHEELS_FILE, lambda tmp: pq.write_table(t, tmp, compression="zstd"))
 
@@ -208,7 +238,7 @@ def _write_wheels(out: Path, table: pa.Table, config: FleetConfig) -> None:
 def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force: bool = False,
               resume: bool = False, client=None, field_file=None,
               check_invariants: bool = False, line_method: str = DEFAULT_LINE_METHOD,
-              before_complete=None) -> FleetResult:
+              before_complete=None, initial_profiles=None) -> FleetResult:
     """Simulate a fleet's wheel lifecycle; returns a :class:`FleetResult`.
 
     Parameters
@@ -237,6 +267,10 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         profiles per step).
     line_method : {"refined", "spectral"}
         How f1 (``frequency_hz``) is measured, see :data:`fleetwear.analysis.single.LINE_METHODS`.
+    initial_profiles : dict, optional
+        Measured starting profiles by wheel id (:class:`fleetwear.io.measured.Measurement`,
+        ``--initial-profiles``): those wheels start from their measured diameter and profile
+        instead of a drawn one. ``run.json`` keeps their fingerprint; ``resume`` needs the same.
     before_complete : callable, optional
         ``before_complete(result)`` runs after the summary is written and before the run
         directory is marked complete (:func:`fleetwear.run` writes ``report.html`` there).
@@ -255,6 +289,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
     """
     t0 = time.perf_counter()
     check_line_method(line_method)
+    initial = _checked_initial(config, initial_profiles)
     field_cases = default_field_cases(field_file)
     if out_dir is None:
         if resume or force:
@@ -262,7 +297,11 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         out, info, created, backup = None, None, [], None
     elif resume:
         config = with_stored_overrides(config, out_dir)
+        initial = _checked_initial(config, initial_profiles)
         out, info = check_resume_dir(out_dir, config, line_method)
+        if info.get("initial_profiles") != _fingerprint(initial):
+            raise UserInputError("--initial-profiles", "a different set" if initial else None,
+                                 "the measured profiles the run was started with (or none, as it was)")
         config = with_stored_layout(config, info)
         created, backup = [], None
     else:
@@ -280,6 +319,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
                 "steps": config.run.n_steps, "shard_wheels": sh.shard_size(config, client),
                 "checkpoint_every": config.run.checkpoint_every, "line_method": line_method,
                 "overrides": dict(config.overrides), "replaces": None if backup is None else backup.name,
+                "initial_profiles": _fingerprint(initial),
                 "fleetwear_version": __version__}
         config = with_stored_layout(config, info)
         ck.write_run_info(out, info)
@@ -288,7 +328,8 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
     try:
         wheels = fleet_table(config, sample_fleet(config))
         tables, sim_info = simulate_tables(config, out, progress=progress, client=client,
-                                           check_invariants=check_invariants, line_method=line_method)
+                                           check_invariants=check_invariants, line_method=line_method,
+                                           initial=initial)
         tables["wheels"] = wheels
         daily = wheels.select(["wheel_id", "daily_km"]).to_pandas().set_index("wheel_id")["daily_km"]
         summary = summarise_tables(config, tables, daily, field_cases, time.perf_counter() - t0)

@@ -91,9 +91,11 @@ class ShardSimulator:
     line_method : see :data:`fleetwear.analysis.single.LINE_METHODS`
     """
 
-    def __init__(self, config: FleetConfig, wheel_id, line_method: str = DEFAULT_LINE_METHOD):
+    def __init__(self, config: FleetConfig, wheel_id, line_method: str = DEFAULT_LINE_METHOD,
+                 initial=None):
         check_line_method(line_method)
         self.config, self.line_method = config, line_method
+        self.initial = dict(initial or {})     # wheel_id -> io.measured.Measurement: a measured start
         self.wheel_id = np.asarray(wheel_id, dtype=np.int32)
         self.sample = sample_fleet(config, self.wheel_id)
         self.params = config.physics.parameters
@@ -108,8 +110,13 @@ class ShardSimulator:
         (:func:`~fleetwear.fleet.sampling.draw_initial_roughness`), contact angle 0, no
         vibration yet, no distance (the run's step 0)."""
         n = self.wheel_id.size
-        return ShardState(next_step=0, diameter_m=1e-3 * self.sample.diameter_mm.copy(),
-                          deviation_m=draw_initial_roughness(self.config, self.wheel_id, self.n_bins),
+        diameter_m = 1e-3 * self.sample.diameter_mm.copy()
+        deviation_m = draw_initial_roughness(self.config, self.wheel_id, self.n_bins)
+        for i, w in enumerate(self.wheel_id.tolist()):
+            if w in self.initial:          # a measured wheel starts from its measured profile
+                diameter_m[i] = 1e-3 * self.initial[w].diameter_mm
+                deviation_m[i] = 1e-6 * np.asarray(self.initial[w].deviation_um, dtype=float)
+        return ShardState(next_step=0, diameter_m=diameter_m, deviation_m=deviation_m,
                           distance_km=np.zeros(n), since_reprofile_km=np.zeros(n),
                           nonfinite=np.zeros(n, dtype=bool), theta_rad=np.zeros(n),
                           dynamics=WheelDynamics.cold(n), memory=SubstepMemory.empty(n),
@@ -204,7 +211,8 @@ class ShardSimulator:
         return plan, events, levels, dom, amp
 
     def rows(self, state: ShardState, step: int, adv: _Advanced, plan, events, levels, dom, amp) -> StepRows:
-        """The step's rows: the wheel's state at the end of the step, after maintenance."""
+        """The step's rows: the wheel's state at the end of the step, after maintenance
+        (``frequency_hz`` and ``dominant_order`` masked, i.e. null, where not self-excited)."""
         n, kept, bad, out = self.wheel_id.size, self.kept, state.nonfinite, adv.out
         if self.n_orders < N_ORDER_LEVELS:
             levels = np.pad(levels, ((0, 0), (0, N_ORDER_LEVELS - self.n_orders)),
@@ -217,9 +225,10 @@ class ShardSimulator:
             nan = np.nan
             diameter_mm[bad], amp_um[bad], level_db[bad] = nan, nan, nan
             wear_m[bad], levels[bad] = nan, nan
-            dom = np.where(bad, 0, dom)
             deviation_um[bad[kept]] = nan
         se = out.self_excited & ~bad
+        # f1 and the driven order exist only where the wheel vibrates: null elsewhere (nonfinite included)
+        not_se = ~se
         steps = np.full(n, step, dtype=np.int32)
         distance = state.distance_km
         lifecycle = {
@@ -227,8 +236,9 @@ class ShardSimulator:
             "distance_since_reprofile_km": state.since_reprofile_km.copy(),
             "diameter_mm": diameter_mm, "speed_kmh": adv.speed_kmh,
             "load_kn": self.sample.load_n / 1e3, "damping_ratio": self.sample.damping_ratio,
-            "self_excited": se, "frequency_hz": np.where(se, out.line_hz, np.nan),
-            "dominant_order": np.asarray(dom, dtype=np.int16),
+            "self_excited": se,
+            "frequency_hz": np.ma.masked_array(np.asarray(out.line_hz, dtype=float), mask=not_se),
+            "dominant_order": np.ma.masked_array(np.asarray(dom, dtype=np.int16), mask=not_se),
             "polygon_amplitude_um": amp_um,
             "polygon_level_db": level_db,
             "mean_wear_mm": 1e3 * wear_m, "event": plan.event, "order_levels_db": levels,
