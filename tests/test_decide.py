@@ -187,3 +187,21 @@ def test_bad_decision_input_writes_nothing(tiny, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err, err
     assert not any((tiny / n).exists() for n in ("x", "y", "z"))
+
+
+def test_trials_run_in_parallel_on_dask_workers(tiny):
+    """With workers, TPE asks a batch of trials and the workers run them; each trial's outputs
+    are those of the same point run here (the same seed: the same wheels)."""
+    pytest.importorskip("distributed")
+    import dataclasses
+
+    from fleetwear.decide.evaluate import FleetPoint
+    from fleetwear.decide.space import load_space
+    space = dataclasses.replace(load_space(tiny / "space.toml", OUTPUTS), trials=2, method="tpe")
+    cfg = fleetwear.load_config(tiny / "tiny.toml", horizon_km=20000)
+    got = fleetwear.optimise(cfg, space, workers=2, progress=False)
+    assert got["trials"] == 2 and got["method"] == "tpe"
+    best = got["best"]
+    here = FleetPoint(cfg)(best)
+    assert here["reprofilings_per_million_km"] == pytest.approx(got["best_outputs"]["reprofilings_per_million_km"])
+    assert here["p95_level_db"] == pytest.approx(got["best_outputs"]["p95_level_db"])
