@@ -24,6 +24,7 @@ import pandas as pd
 import pyarrow as pa
 
 from .._record import Record
+from ..io.schema import daily_km_by_wheel, list_column
 from .config import FleetConfig
 from .sampling import FleetSample
 
@@ -174,10 +175,7 @@ class FleetResult:
         t = self.tables.get("profiles")
         if t is None:
             return None
-        col = t["deviation_um"].combine_chunks()
-        k = col.type.list_size
-        dev = col.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
-        return dev.reshape(len(t), k) if len(t) else np.zeros((0, k), dtype=np.float32)
+        return list_column(t, "deviation_um", np.float32)
 
     @cached_property
     def fleet(self) -> pd.DataFrame | None:
@@ -186,8 +184,8 @@ class FleetResult:
 
     def daily_km(self) -> pd.Series | None:
         """Daily km of each wheel position, indexed by ``wheel_id`` [km/day]."""
-        fl = self.fleet
-        return None if fl is None else fl.set_index("wheel_id")["daily_km"]
+        t = self.tables.get("wheels")
+        return None if t is None else daily_km_by_wheel(t)
 
     def to_dict(self) -> dict:
         """The summary with where and how the run was made (``fleetwear run --json``)."""

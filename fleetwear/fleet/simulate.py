@@ -96,6 +96,7 @@ from ..analysis.single import DEFAULT_LINE_METHOD, check_line_method
 from ..errors import UserInputError
 from ..io.field import read_field_cases
 from ..io.parquet import full_dictionaries
+from ..io.schema import daily_km_by_wheel
 from . import checkpoint as ck
 from . import shards as sh
 from .config import FleetConfig
@@ -197,8 +198,7 @@ def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=Non
     daily = None
     if (run_dir / WHEELS_FILE).is_file():
         import pyarrow.parquet as pq
-        w = pq.read_table(run_dir / WHEELS_FILE).to_pandas()
-        daily = w.set_index("wheel_id")["daily_km"]
+        daily = daily_km_by_wheel(pq.read_table(run_dir / WHEELS_FILE))
     return summarise_tables(config, tables, daily, default_field_cases(field_file), wall_time_s)
 
 
@@ -331,7 +331,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
                                            check_invariants=check_invariants, line_method=line_method,
                                            initial=initial)
         tables["wheels"] = wheels
-        daily = wheels.select(["wheel_id", "daily_km"]).to_pandas().set_index("wheel_id")["daily_km"]
+        daily = daily_km_by_wheel(wheels)
         summary = summarise_tables(config, tables, daily, field_cases, time.perf_counter() - t0)
         summary.update(threads=sim_info["threads"], steps=sim_info["steps"], line_method=line_method,
                        shards=sim_info["shards"], shard_wheels=sim_info["shard_wheels"],

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from .schema import N_PROFILE_BINS, PROFILES_SCHEMA, profiles_schema  # noqa: F401
+from .schema import N_PROFILE_BINS, PROFILES_SCHEMA, list_column, profiles_schema  # noqa: F401
 
 PROFILE_SCALAR_COLUMNS = ("wheel_id", "step", "distance_km", "diameter_mm")
 """Columns of a profiles table other than ``deviation_um``, in schema order."""
@@ -61,9 +61,6 @@ def read_profiles(path, wheel_ids=None):
         import pyarrow.compute as pc
         table = table.filter(pc.is_in(table["wheel_id"],
                                       value_set=pa.array(np.asarray(wheel_ids, dtype=np.int32))))
-    col = table["deviation_um"].combine_chunks()
-    k = col.type.list_size
-    dev = col.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
-    dev = dev.reshape(len(table), k) if len(table) else np.zeros((0, k), dtype=np.float32)
+    dev = list_column(table, "deviation_um", np.float32)
     df = table.select(list(PROFILE_SCALAR_COLUMNS)).to_pandas()
     return df, dev

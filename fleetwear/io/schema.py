@@ -163,6 +163,21 @@ of the run (``diameter_mm`` is the initial diameter, ``route`` the trainset's ro
 ``load_kn`` the wheel load in kN like the lifecycle table's: ``fleet.load_n`` [N] / 1000)."""
 
 
+def list_column(table: pa.Table, name: str, dtype=None):
+    """A fixed-size list column (``order_levels_db``, ``deviation_um``) as a (rows, size) array."""
+    import numpy as np
+    col = table[name].combine_chunks()
+    k = col.type.list_size
+    flat = col.flatten().to_numpy(zero_copy_only=False)
+    flat = flat.astype(dtype, copy=False) if dtype is not None else flat
+    return flat.reshape(len(table), k) if len(table) else np.zeros((0, k), dtype=flat.dtype)
+
+
+def daily_km_by_wheel(wheels: pa.Table):
+    """``daily_km`` of a wheels table (:data:`WHEELS_SCHEMA`) as a pandas Series by ``wheel_id``."""
+    return wheels.select(["wheel_id", "daily_km"]).to_pandas().set_index("wheel_id")["daily_km"]
+
+
 def profiles_schema(n_bins: int = N_PROFILE_BINS) -> pa.Schema:
     """Schema of a profiles table with ``n_bins`` samples per revolution (K >= 3)."""
     k = int(n_bins)

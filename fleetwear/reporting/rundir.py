@@ -26,6 +26,7 @@ from ..fleet.result import FleetResult, FleetSummary
 from ..fleet.simulate import WHEELS_FILE
 from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
 from ..io.parquet import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, full_dictionaries, read_metadata, read_table
+from ..io.schema import daily_km_by_wheel
 
 LIFECYCLE_FILE = "lifecycle.parquet"
 EVENTS_FILE = "events.parquet"
@@ -168,7 +169,7 @@ def load_run(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool =
         field_cases = None
         if field_file is not None and Path(field_file).is_file():
             field_cases = read_field_cases(field_file)
-        daily = None if wheels is None else wheels.to_pandas().set_index("wheel_id")["daily_km"]
+        daily = None if wheels is None else daily_km_by_wheel(wheels)
         lc = tables["lifecycle"].drop_columns(["order_levels_db"]).to_pandas()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)

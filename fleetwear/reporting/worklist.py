@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..io.schema import list_column
+
 WORKLIST_FILE = "worklist.csv"
 """File name of the worklist written beside a report."""
 
@@ -57,9 +59,7 @@ def final_state(result, threshold_orders=DEFAULT_THRESHOLD_ORDERS) -> pd.DataFra
     last = int(pc.max(t["step"]).as_py())
     t = t.filter(pc.greater_equal(t["step"], last - 1)).select(cols)
     lo, hi = (int(threshold_orders[0]), int(threshold_orders[1]))
-    lv = t["order_levels_db"].combine_chunks()
-    k = lv.type.list_size
-    levels = lv.flatten().to_numpy(zero_copy_only=False).astype(float).reshape(len(t), k)
+    levels = list_column(t, "order_levels_db", float)
     df = t.drop_columns(["order_levels_db"]).to_pandas()
     df["threshold_level_db"] = levels[:, lo - 1:hi].max(axis=1) if len(df) else np.zeros(0)
     df = df.sort_values(["wheel_id", "step"], kind="stable")
