@@ -93,10 +93,33 @@ def init(threads: int | None = None, arch: str = "cpu"):
         archs = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
         if arch not in archs:
             raise ValueError(f"arch: got {arch!r}, expected one of {', '.join(archs)}")
+        _lean_source_positions()
         ti.init(arch=archs[arch], default_fp=ti.f64, cpu_max_num_threads=n, offline_cache=True,
                 log_level=ti.WARN, fast_math=False)
         _active = {"arch": arch, "threads": n}
         return ti
+
+
+def _lean_source_positions() -> None:
+    """Give Taichi's AST transformer a cheap source position for every node: file, line and
+    function, without the caret drawing of the source line that it renders (TextWrapper)
+    for each of the ~45,000 nodes it visits. That drawing was half of each kernel's
+    per-process compile time (~0.5 of ~1 s, ``docs/performance.md``); error messages keep the
+    file and line. Only Taichi 1.7's ``ASTTransformerContext.get_pos_info`` is replaced."""
+    try:
+        import taichi as ti
+        from taichi.lang.ast import ast_transformer_utils as utils
+    except ImportError:                 # pragma: no cover - Taichi is a dependency
+        return
+    ctx = getattr(utils, "ASTTransformerContext", None)
+    if ti.__version__[:2] != (1, 7) or ctx is None or getattr(ctx, "_fleetwear_lean", False):
+        return
+
+    def get_pos_info(self, node):
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+
+    ctx.get_pos_info = get_pos_info
+    ctx._fleetwear_lean = True
 
 
 def _taichi_running(ti) -> bool:

@@ -280,23 +280,32 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
             rc = 0
             ri = 0
             fc = 0
-            # three runs: no tracking, then min/max of x over the third and the last quarter
-            # (unrolled at compile time: one call site, the same code as three)
-            for ph in ti.static(range(3)):
-                if ti.static(ph == 2):
+            # three runs: the first half, then the third and the last quarter, over whose x the
+            # min/max is kept; a run-time loop over one call site keeps the kernel's AST (and its
+            # per-process compile time) a third of three unrolled copies; tracking the first half
+            # too costs ~1 % and is reset before it counts
+            for ph in range(3):
+                if ph == 2:
                     for l in range(lanes):
                         ext[0, base + l] = LO[l]
                         ext[1, base + l] = HI[l]
-                if ti.static(ph > 0):
-                    for l in range(lanes):
-                        LO[l] = X[l]
-                        HI[l] = X[l]
-                rc, ri, fc = _block_steps((0, i_half, i_q3)[ph], (i_half, i_q3, n_steps)[ph],
+                for l in range(lanes):
+                    LO[l] = X[l]
+                    HI[l] = X[l]
+                i0 = 0
+                i1 = i_half
+                if ph == 1:
+                    i0 = i_half
+                    i1 = i_q3
+                elif ph == 2:
+                    i0 = i_q3
+                    i1 = n_steps
+                rc, ri, fc = _block_steps(i0, i1,
                                           X, V, Z, F, TH, CP, SP, P, LO, HI, AC, AN, KC, PK, PV, PN, PR, PS,
                                           RV, WC, WS, hist, bins, prof,
                                           base, rc, ri, fc, record_every, n_rec, flush_every, inv_vs, phi,
                                           szdt, inv_szdt, inv_sz, s0, s1dt, s2, dt, bin_scale, nbins_m1, nslots_m1,
-                                          prof_scale, kp, wcr, wsr, ph > 0, dyn, angle, use_prof, taper, work,
+                                          prof_scale, kp, wcr, wsr, True, dyn, angle, use_prof, taper, work,
                                           rec, lanes, group)
             if ti.static(angle):
                 for l in range(lanes):
