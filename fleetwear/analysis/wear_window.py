@@ -315,29 +315,32 @@ def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, mod
     out = GrowthWindow(np.zeros((n, MAX_MARCHED_ORDER + 1), dtype=complex), np.zeros(n, dtype=bool),
                        np.full(n, np.nan), np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n),
                        EngineState.steady_sliding(params, quiet))
-    warm = np.asarray(dynamics.warm, dtype=bool)
-    for key in np.unique(np.stack([steps, warm]), axis=1).T:
-        idx = np.flatnonzero((steps == key[0]) & (warm == bool(key[1])))
-        _run_group(engine, params, quiet.subset(idx), coeffs[idx], dynamics.subset(idx), theta[idx],
-                   int(key[0]) * dt, loop, unstable[idx], numerics, line_method, out, idx)
-    return out
-
-
-def _run_group(engine, params, quiet, coeffs, dynamics, theta, duration_s, loop, unstable, numerics, line_method,
-               out, idx):
-    """Spin-up and measured window of wheels that share both; results into ``out[idx]``.
-
-    The kernel works in a local frame whose angle 0 is the wheel's angle ``theta`` at the
-    spin-up start: the load profile is turned into it, the wear turned back. The coherent
-    bound's revolution slots count from the window's start, so its frame restarts there."""
-    from .single import creep_force_line_hz
+    # one spin-up for all wheels (cold and warm apart), then the measured windows by length: the
+    # fewer and fuller the kernel calls, the fewer idle lanes (no wheel's result depends on the others)
     on = np.any(coeffs != 0)
     load = _kernel_load_profile(coeffs, theta) if on else None
     start = _spun_up(engine, params, quiet, load, dynamics, numerics)
+    for n_steps in np.unique(steps):
+        idx = np.flatnonzero(steps == n_steps)
+        _run_group(engine, params, quiet.subset(idx), coeffs[idx], None if load is None else load[idx],
+                   start.subset(idx), theta[idx], int(n_steps) * dt, loop, unstable[idx], numerics, line_method,
+                   out, idx)
+    return out
+
+
+def _run_group(engine, params, quiet, coeffs, load, start, theta, duration_s, loop, unstable, numerics,
+               line_method, out, idx):
+    """The measured window of wheels that share its length, from their spun-up ``start``;
+    results into ``out[idx]``.
+
+    The kernel works in a local frame whose angle 0 is the wheel's angle ``theta`` at the
+    spin-up start: the load profile ``load`` is turned into it, the wear turned back. The
+    coherent bound's revolution slots count from the window's start, so its frame restarts there."""
+    from .single import creep_force_line_hz
     shift = np.zeros(quiet.n_wheels) if loop else start.theta_rad.copy()
     start.theta_rad = start.theta_rad - shift
     frame = theta + shift
-    if on and not loop:                                     # the frame restarted: turn the load into it
+    if load is not None and not loop:                       # the frame restarted: turn the load into it
         load = _kernel_load_profile(coeffs, frame)
     res = engine.run(quiet, start, duration_s, record_every=numerics.record_every, record=("force",),
                      angle_bins=FORCE_BINS, revolution_slots=0 if loop else int(numerics.aligned_revolutions),
