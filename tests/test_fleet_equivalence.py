@@ -1,0 +1,68 @@
+"""The fleet rows of today's code against those of the code before the performance work
+(issue 12): ``tests/data/previous_path_rows.csv`` was written by
+``scripts/make_previous_path_rows.py`` run on commit f5acfcb (40 wheels of
+``configs/crh3-fleet.toml``, 3 steps of 10,000 km, closed loop). The issue's tolerances:
+dominant order identical in >= 99 % of rows, polygon amplitude within 2 % at p95.
+
+The changes since (one spin-up call for all wheels of a window, the measured windows grouped by
+length only, the kernel's phases in a run-time loop) are exact up to rounding, which the loop
+amplifies to ~1e-12 here; a change of the numerics itself moves these rows by far more (a dt
+1e-4 shorter: 0.6 % at p95 after one step, 7 % after six, docs/performance.md), so the 2 %
+would catch one."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PREVIOUS = ROOT / "tests" / "data" / "previous_path_rows.csv"
+sys.path.insert(0, str(ROOT / "scripts"))
+import make_previous_path_rows as rows_script  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs")
+
+
+def _previous():
+    head = PREVIOUS.read_text().splitlines()[0]
+    wheels = int(head.split("--wheels ")[1].split()[0])
+    steps = int(head.split("--horizon-km ")[1].split(",")[0]) // 10_000
+    return pd.read_csv(PREVIOUS, comment="#"), wheels, steps
+
+
+def compare_rows(previous: pd.DataFrame, current: pd.DataFrame) -> dict:
+    """Share of rows with the same dominant order (null = null) and verdict, and the quantiles of
+    the amplitude's relative difference, rows matched on (wheel_id, step)."""
+    m = previous.merge(current, on=["wheel_id", "step"], suffixes=("_prev", "_now"), validate="1:1")
+    assert len(m) == len(previous) == len(current)
+    same_order = m.dominant_order_prev.fillna(-1).to_numpy() == m.dominant_order_now.fillna(-1).to_numpy()
+    rel = np.abs(m.polygon_amplitude_um_now.to_numpy() / m.polygon_amplitude_um_prev.to_numpy() - 1.0)
+    return {"rows": len(m), "dominant_order_same": float(same_order.mean()),
+            "self_excited_same": float((m.self_excited_prev == m.self_excited_now).mean()),
+            "amplitude_p95": float(np.quantile(rel, 0.95)), "amplitude_max": float(rel.max())}
+
+
+def test_compare_rows_catches_a_changed_result():
+    prev, _, _ = _previous()
+    moved = prev.copy()
+    moved.loc[moved.index[::10], "polygon_amplitude_um"] *= 1.05     # 10 % of rows off by 5 %
+    moved.loc[moved.index[:2], "dominant_order"] += 1
+    c = compare_rows(prev, moved)
+    assert c["amplitude_p95"] > 0.02 and c["dominant_order_same"] < 0.99
+    assert compare_rows(prev, prev)["amplitude_p95"] == 0.0
+
+
+def test_fleet_rows_match_the_previous_code_path(tmp_path):
+    prev, wheels, steps = _previous()
+    out = tmp_path / "rows.csv"
+    assert rows_script.main([str(out), str(wheels), str(steps)]) == 0
+    now = pd.read_csv(out, comment="#")
+    c = compare_rows(prev, now)
+    assert c["rows"] == wheels * steps >= 100
+    assert c["dominant_order_same"] >= 0.99, c
+    assert c["self_excited_same"] >= 0.99, c
+    assert c["amplitude_p95"] <= 0.02, c
+    # the rows are not trivially equal: they span growth from the seed to a locked polygon
+    assert prev.polygon_amplitude_um.max() > 3 * prev.polygon_amplitude_um.min()
+    assert prev.locked.any() and (~prev.locked.astype(bool)).any()
