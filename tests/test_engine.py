@@ -88,6 +88,30 @@ def test_kernel_exp_log_accuracy(taichi_engine):
     np.testing.assert_allclose(lg, np.log(u), rtol=2e-15, atol=2e-15)
 
 
+def test_stribeck_lower_degree_exp_log_accuracy(taichi_engine, calibrated):
+    """The Stribeck curve's exp (degree 7) and log (Q of degree 3): 5.6e-11 relative and 2.4e-10
+    absolute as fitted; g(Vr) of the step within 3e-10 of the full-degree one over |Vr| from
+    1e-3 to 1e3 Vs (``taichi_math.stribeck_f64``)."""
+    rng = np.random.default_rng(4)
+    x = np.concatenate([rng.uniform(-40, 10, 5000), [0.0]])
+    e7, _ = taichi_engine.math_check(x, lower_degree=True)
+    assert np.max(np.abs(e7 / np.exp(x) - 1)) <= 6e-11
+    u = np.exp(rng.uniform(-20, 20, 5000))
+    _, l3 = taichi_engine.math_check(u, lower_degree=True)
+    assert np.max(np.abs(l3 - np.log(u))) <= 3e-10
+    assert np.max(np.abs(l3 - np.log(u))) > 1e-12        # it is the lower-degree one
+    p = calibrated
+    n = 2000
+    b = WheelBatch.from_values(p, speed_kmh=np.full(n, 300.0))
+    vb = b.speed_m_s * p.slip_ratio
+    vr = p.stribeck_speed_m_s * np.exp(rng.uniform(np.log(1e-3), np.log(1e3), n))
+    y = np.stack([np.zeros(n), vb - vr, np.zeros(n)])
+    eng = taichi_engine.TaichiEngine(p)
+    fast = eng.evaluate_rhs(b, y)["stribeck_n"]
+    full = eng.evaluate_rhs(b, y, precise_stribeck=True)["stribeck_n"]
+    assert np.max(np.abs(fast / full - 1)) <= 3e-10
+
+
 @pytest.mark.parametrize("preset", ["literal", "calibrated"])
 def test_kernel_rhs_matches_numpy_reference(request, taichi_engine, preset):
     p = request.getfixturevalue(preset)
@@ -101,7 +125,7 @@ def test_kernel_rhs_matches_numpy_reference(request, taichi_engine, preset):
     vb = b.speed_m_s * p.slip_ratio
     y = np.stack([x0 * rng.uniform(0.5, 1.5, n), vb * rng.uniform(-2, 2, n), z0 * rng.uniform(-1.5, 1.5, n)])
     t = rng.uniform(0, 10, n)
-    got = taichi_engine.TaichiEngine(p).evaluate_rhs(b, y, t)
+    got = taichi_engine.TaichiEngine(p).evaluate_rhs(b, y, t, precise_stribeck=True)
     want = wheel.lateral_dynamics_rhs(t, y, p, b.speed_m_s, b.load_n, b.damping_ratio,
                                       b.dynamic_load_coefficient, b.dynamic_load_ratio, b.diameter_m)
     fz = wheel.vertical_load(t, b.load_n, b.dynamic_load_coefficient, b.dynamic_load_ratio, b.angular_speed_rad_s)
@@ -156,8 +180,10 @@ def test_numpy_backend_equals_taichi_backend(calibrated, taichi_engine, extras):
     rn = NumpyEngine(p).run(b, s, 0.02, **kw)
     for f in ("x_m", "v_m_s", "z_m", "force_n", "t_s", "theta_rad"):
         assert _rel(getattr(rt.state, f), getattr(rn.state, f)) < 1e-9, f
+    # the kernel's Stribeck curve is within 3e-10 of the twin's (lower-degree exp and log,
+    # test_stribeck_lower_degree_exp_log_accuracy); an extremum of x carries 1.1e-9 of it
     for f in ("amplitude_m", "previous_amplitude_m"):
-        np.testing.assert_allclose(getattr(rt, f), getattr(rn, f), rtol=1e-9)
+        np.testing.assert_allclose(getattr(rt, f), getattr(rn, f), rtol=3e-9)
     for f in ("x_m", "v_m_s", "z_m", "force_n"):
         assert _rel(getattr(rt, f), getattr(rn, f)) < 1e-9, f
     assert _rel(rt.force_angle_sum_n, rn.force_angle_sum_n) < 1e-9

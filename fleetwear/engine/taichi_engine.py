@@ -160,8 +160,10 @@ class TaichiEngine(EngineBase):
         return out
 
     # -- checks -------------------------------------------------------------------------
-    def evaluate_rhs(self, batch, state_xvz, time_s=0.0):
-        """Right-hand side and creep force from the kernel's own friction functions.
+    def evaluate_rhs(self, batch, state_xvz, time_s=0.0, precise_stribeck=False):
+        """Right-hand side and creep force from the kernel's own friction functions
+        (``precise_stribeck``: the Stribeck curve from the full-degree exp and log, not the
+        step's lower-degree ones, :func:`fleetwear.engine.taichi_math.stribeck_f64`).
 
         Parameters
         ----------
@@ -188,20 +190,21 @@ class TaichiEngine(EngineBase):
         out = np.empty((5, n))
         _rhs_kernel(wp, y, out, 1.0 / p.stribeck_speed_m_s, p.stribeck_exponent,
                     p.bristle_stiffness_zdot_n_per_m, p.sigma0_n_per_m, p.sigma1_n_s_per_m,
-                    p.sigma2_n_s_per_m, p.modal_stiffness_n_per_m, p.modal_mass_kg)
+                    p.sigma2_n_s_per_m, p.modal_stiffness_n_per_m, p.modal_mass_kg, bool(precise_stribeck))
         return dict(zip(("xdot", "vdot", "zdot", "force_n", "stribeck_n"), out))
 
 
-def math_check(x):
-    """The kernel's exp and log at ``x`` (exp(x), ln(|x| + 1e-300)); for tests.
+def math_check(x, lower_degree=False):
+    """The kernel's exp and log at ``x`` (exp(x), ln(|x| + 1e-300)); for tests. ``lower_degree``:
+    those of the Stribeck curve (:func:`fleetwear.engine.taichi_math.exp7_f64`, ``log3_f64``).
 
     Like :class:`TaichiEngine`, it needs :func:`fleetwear.init` to have run (else ``RuntimeError``).
     """
     _require_taichi()
     x = np.ascontiguousarray(x, dtype=np.float64)
-    out = np.empty((2, x.size))
+    out = np.empty((4, x.size))
     _math_kernel(x, out)
-    return out[0], out[1]
+    return (out[2], out[3]) if lower_degree else (out[0], out[1])
 
 
 def default_engine(params, **kw) -> TaichiEngine:

@@ -27,6 +27,13 @@ _EXP_C = (1.0, 1.0, 0.5000000000000019, 0.1666666666666668, 0.0416666666664881,
 _LOG_Q = (2.0, 0.6666666666666765, 0.3999999999930234, 0.2857142876064168, 0.22222197056726048,
           0.18183631680229329, 0.1531252814836419, 0.14809710360655276)
 _SQRT2 = 1.4142135623730951
+# The Stribeck curve's own exp and log, of lower degree (least squares on Chebyshev nodes): its
+# value enters the step through the friction bound, where 1e-10 is 1e7 times below the scheme's
+# amplitude error (~1e-3 against Radau, docs/numerics.md); the bristle exp keeps the full degree.
+# exp: degree 7 on |r| <= ln2/2, relative error 5.6e-11; log: Q of degree 3, absolute 2.4e-10.
+_EXP7_C = (0.9999999999595485, 0.9999999999797804, 0.5000000107749404, 0.16666666891075335,
+           0.041666218274375444, 0.008333266093012815, 0.0013948580818436862, 0.00019915869349278602)
+_LOG3_Q = (1.999999998622904, 0.6666681585436065, 0.39974803673391257, 0.29925452485891435)
 
 
 @ti.func
@@ -50,6 +57,35 @@ def exp_f64(x):
 
 
 @ti.func
+def exp7_f64(x):
+    """e^x to 5.6e-11 relative for x >= EXP_ARG_MIN (degree 7; the Stribeck curve's) [-]."""
+    xc = ti.select(x > EXP_ARG_MIN, x, EXP_ARG_MIN)
+    k = ti.floor(xc * _LOG2E + 0.5)
+    r = (xc - k * _LN2_HI) - k * _LN2_LO
+    r2 = r * r
+    r4 = r2 * r2
+    c = ti.static(_EXP7_C)
+    p = ((c[0] + c[1] * r) + (c[2] + c[3] * r) * r2) + ((c[4] + c[5] * r) + (c[6] + c[7] * r) * r2) * r4
+    return p * ti.bit_cast((ti.cast(k, ti.i64) + ti.i64(1023)) << ti.i64(52), ti.f64)
+
+
+@ti.func
+def log3_f64(x):
+    """ln x to 2.4e-10 absolute for normal x > 0 (Q of degree 3; the Stribeck curve's) [-]."""
+    bits = ti.bit_cast(x, ti.i64)
+    e = ti.cast((bits >> ti.i64(52)) - ti.i64(1023), ti.f64)
+    m = ti.bit_cast((bits & ti.i64(0x000FFFFFFFFFFFFF)) | ti.i64(0x3FF0000000000000), ti.f64)
+    big = m > _SQRT2
+    m = ti.select(big, m * 0.5, m)
+    e = e + ti.select(big, 1.0, 0.0)
+    s = (m - 1.0) / (m + 1.0)
+    t = s * s
+    q = ti.static(_LOG3_Q)
+    poly = (q[0] + q[1] * t) + (q[2] + q[3] * t) * (t * t)
+    return e * _LN2_HI + (s * poly + e * _LN2_LO)
+
+
+@ti.func
 def log_f64(x):
     """ln x for normal x > 0 (inlined, vectorisable) [-]."""
     bits = ti.bit_cast(x, ti.i64)
@@ -68,10 +104,17 @@ def log_f64(x):
 
 
 @ti.func
-def stribeck_f64(ar, fs0, df0, inv_vs, phi):
-    """g(Vr) = Fs + (Fm − Fs) exp(−|Vr/Vs|^φ) at unit load factor [N]; ``ar`` = |Vr| > 0."""
-    w = exp_f64(phi * log_f64(ar * inv_vs))
-    return fs0 + df0 * exp_f64(-w)
+def stribeck_f64(ar, fs0, df0, inv_vs, phi, precise: ti.template() = False):
+    """g(Vr) = Fs + (Fm − Fs) exp(−|Vr/Vs|^φ) at unit load factor [N]; ``ar`` = |Vr| > 0.
+
+    The step's evaluation (``precise`` False) uses the lower-degree exp and log, relative error
+    ≤ 3e-10 of g (``tests/test_engine.py``); ``precise`` the full-degree ones (≤ 1e-14)."""
+    g = 0.0
+    if ti.static(precise):
+        g = fs0 + df0 * exp_f64(-exp_f64(phi * log_f64(ar * inv_vs)))
+    else:
+        g = fs0 + df0 * exp7_f64(-exp7_f64(phi * log3_f64(ar * inv_vs)))
+    return g
 
 
 @ti.kernel
@@ -79,12 +122,14 @@ def _math_kernel(x: ti.types.ndarray(dtype=ti.f64, ndim=1), out: ti.types.ndarra
     for i in range(x.shape[0]):
         out[0, i] = exp_f64(x[i])
         out[1, i] = log_f64(ti.abs(x[i]) + 1e-300)
+        out[2, i] = exp7_f64(x[i])
+        out[3, i] = log3_f64(ti.abs(x[i]) + 1e-300)
 
 
 @ti.kernel
 def _rhs_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), y: ti.types.ndarray(dtype=ti.f64, ndim=2),
                 out: ti.types.ndarray(dtype=ti.f64, ndim=2), inv_vs: ti.f64, phi: ti.f64, sz: ti.f64,
-                s0: ti.f64, s1: ti.f64, s2: ti.f64, ks: ti.f64, m: ti.f64):
+                s0: ti.f64, s1: ti.f64, s2: ti.f64, ks: ti.f64, m: ti.f64, precise: ti.template()):
     # rows of wp: vb, fs0, df0, kd, nd·Ω, cs; rows of y: x, v, z, t
     for i in range(y.shape[1]):
         xx = y[0, i]
@@ -93,7 +138,7 @@ def _rhs_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), y: ti.types.ndarray(
         fzf = 1.0 + wp[3, i] * ti.sin(wp[4, i] * y[3, i])
         vr = wp[0, i] - vv
         ar = ti.abs(vr)
-        g = fzf * stribeck_f64(ti.max(ar, CREEP_SPEED_FLOOR_M_S), wp[1, i], wp[2, i], inv_vs, phi)
+        g = fzf * stribeck_f64(ti.max(ar, CREEP_SPEED_FLOOR_M_S), wp[1, i], wp[2, i], inv_vs, phi, precise)
         zdot = vr - sz * ar * zz / g
         f = s0 * zz + s1 * zdot + s2 * vr
         out[0, i] = vv
