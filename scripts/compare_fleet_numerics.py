@@ -1,7 +1,7 @@
 """How far a change of the numerics moves a small closed-loop fleet's rows (docs/performance.md).
 
 Runs ``configs/crh3-fleet.toml`` with WHEELS wheels over STEPS steps of 10,000 km twice in one
-process, with the default numerics and with one variant, and prints one JSON object: the wall
+process (after a warm-up that compiles both), with the default numerics and with one variant, and prints one JSON object: the wall
 times, the windows per wheel-step, the share of rows with the same dominant order and the
 quantiles of the amplitude's relative difference (per step, and over rows above 2 µm).
 
@@ -59,6 +59,7 @@ def main(argv=None) -> int:
     wheels, steps = int(wheels), int(steps)
     import fleetwear as fw
     cfg = fw.load_config(CONFIG, wheels=wheels, horizon_km=steps * 10_000.0)
+    run(cfg, 2, 1), run(cfg, 2, 1, variant)          # compile both sides' kernels before timing
     t_ref, ref = run(cfg, wheels, steps)
     t_var, var = run(cfg, wheels, steps, variant)
     amp_r = np.concatenate([r[1] for r in ref])
