@@ -17,7 +17,6 @@ References
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import friction
 from .wheel import KMH, lateral_slip_speed
@@ -198,6 +197,7 @@ def hopf_points(params, vary, beta=1.6, load_n=None, damping_ratio=None,
     lo, hi = value_range or _DEFAULT_RANGES[vary]
     grid = np.linspace(lo, hi, samples)
     rate = _growth_along(params, vary, grid, beta, load_n, damping_ratio)
+    from scipy.optimize import brentq      # here: scipy.optimize costs 0.3 s to import
     out = []
     for i in np.nonzero(np.sign(rate[:-1]) * np.sign(rate[1:]) < 0)[0]:
         fun = lambda s: float(_growth_along(params, vary, np.array([s]), beta, load_n, damping_ratio)[0])
