@@ -1,0 +1,112 @@
+"""The ``"fleet"`` section: a small closed-loop fleet run in a fresh process, as a user starts one.
+
+The child is ``python -c`` with :data:`CHILD` (a user's script: ``import fleetwear``,
+:func:`fleetwear.init`, :func:`fleetwear.load_config`, :func:`fleetwear.run` into a run
+directory, :func:`fleetwear.report`); it stamps the wall clock after each part and after each
+mileage step's dynamics (``fleet.stepper.STEP_HOOK``, called once a step's wheels are marched
+through it, before its maintenance and table rows, which take milliseconds). The seconds to
+the first step run from the launch of the process (interpreter start, imports, Taichi init,
+kernel compile or offline-cache load, step 0). With ``cold``, a first child runs the same
+fleet with an empty Taichi offline cache (``TI_OFFLINE_CACHE_FILE_PATH``: every kernel
+compiled, as on a fresh machine) and the timed child then uses that cache (every kernel
+loaded from it).
+"""
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from .common import CHILD_MARK, rounded, run_child
+
+#: wheels and mileage steps of the fleet section (about 20 s per child on this 2-core machine)
+FLEET_WHEELS = 64
+FLEET_STEPS = 4
+
+CHILD = f"""
+import json, sys, time
+t = {{"start": time.time()}}
+a = json.loads(sys.argv[1])
+import fleetwear
+from fleetwear.fleet import stepper
+t["import"] = time.time()
+steps = {{}}
+stepper.STEP_HOOK = lambda step, wheel_id, profiles: steps.__setitem__(step, time.time())
+fleetwear.init(a["threads"])
+t["taichi_init"] = time.time()
+cfg = fleetwear.load_config(a["config"], wheels=a["wheels"], horizon_km=a["horizon_km"], threads=a["threads"])
+t["config"] = time.time()
+result = fleetwear.run(cfg, out=a["out"], progress=False, write_report=False)
+t["run"] = time.time()
+if a["report"]:
+    fleetwear.report(result, a["out"] + "/report.html")
+t["report"] = time.time()
+info = {{"growth_model": cfg.physics.growth_model, "shards": result.info.get("shards"),
+        "threads": result.info.get("threads")}}
+print({CHILD_MARK!r} + json.dumps({{"t": t, "steps": steps, "info": info}}), flush=True)
+"""
+
+
+def _child(args: dict, env=None, timeout_s=600) -> dict:
+    """One fresh fleet process: its stamps relative to the launch [s]."""
+    launch = time.time()
+    out, _ = run_child(["-c", CHILD, json.dumps(args)], timeout_s, env=env, what="the fleet child")
+    exit_s = time.time() - launch
+    t = {k: v - launch for k, v in out["t"].items()}
+    steps = sorted((int(k), v - launch) for k, v in out["steps"].items())
+    marks = [s for _, s in steps]
+    first = marks[0]
+    later = marks[-1] - first
+    parts = {"python_start": t["start"], "import": t["import"] - t["start"],
+             "taichi_init": t["taichi_init"] - t["import"], "config": t["config"] - t["taichi_init"],
+             "first_step": first - t["config"], "later_steps": later, "tables_and_summary": t["run"] - marks[-1],
+             "report": t["report"] - t["run"], "exit": exit_s - t["report"]}
+    if not args["report"]:
+        parts["exit"] += parts.pop("report")
+    res = {"seconds_to_first_step": rounded(first, 3), "wall_s": rounded(exit_s, 3),
+           "parts_s": {k: rounded(v, 3) for k, v in parts.items()},
+           "step_done_s": [rounded(s, 3) for s in marks], "info": out["info"]}
+    if len(marks) > 1:
+        res["wheel_steps_per_second"] = rounded(args["wheels"] * (len(marks) - 1) / later)
+    return res
+
+
+def fleet_run_cost(threads, wheels=FLEET_WHEELS, steps=FLEET_STEPS, cold=True, say=None, timeout_s=600) -> dict:
+    """The ``"fleet"`` section: the shipped ``crh3-fleet`` config cut to ``wheels`` wheels and
+    ``steps`` mileage steps, its default growth model, run on ``threads`` Taichi threads in a
+    fresh process (see the module docstring).
+
+    Returns ``wheel_steps_per_second`` (the steps after the first, which includes the
+    compile) [wheel-steps/s], ``seconds_to_first_step`` [s], the whole wall time and its parts
+    [s] of that process, and with ``cold`` the same for a first run whose kernels all compile.
+    """
+    from ..api import load_config
+    from ..data import demo_config_path
+    with tempfile.TemporaryDirectory(prefix="fleetwear-bench-") as tmp:
+        config = demo_config_path()
+        step_km = float(load_config(config).run.step_km)
+        base = {"config": str(config), "wheels": int(wheels), "threads": int(threads), "horizon_km": steps * step_km}
+        env = {"TI_OFFLINE_CACHE_FILE_PATH": str(Path(tmp) / "ticache")} if cold else None
+        cold_res = None
+        if cold:
+            if say:
+                say(f"fleet: {wheels} wheels x {steps} steps, fresh process, empty Taichi cache ...")
+            cold_res = _child({**base, "out": str(Path(tmp) / "cold"), "report": False}, env, timeout_s)
+        if say:
+            say(f"fleet: {wheels} wheels x {steps} steps, fresh process" + (", cache warm ..." if cold else " ..."))
+        warm = _child({**base, "out": str(Path(tmp) / "warm"), "report": True}, env, timeout_s)
+    info = warm.pop("info")
+    res = {"config": "crh3-fleet (shipped)", "wheels": int(wheels), "steps": int(steps), "step_km": step_km,
+           "growth_model": info["growth_model"], "threads": info["threads"], "shards": info["shards"],
+           "wheel_steps_per_second": warm.pop("wheel_steps_per_second", None),
+           "seconds_to_first_step": warm.pop("seconds_to_first_step"),
+           "offline_cache": "warm (filled by the cold run)" if cold else "the user's (as found)", **warm}
+    if cold_res is not None:
+        cold_res.pop("info")
+        res["cold_cache"] = cold_res
+    if say:
+        say(f"fleet: {res['wheel_steps_per_second']} wheel-steps/s after the first step, first step done "
+            f"{res['seconds_to_first_step']:.1f} s after launch"
+            + (f" ({cold_res['seconds_to_first_step']:.1f} s with an empty cache)" if cold_res else ""))
+    return res
