@@ -299,6 +299,17 @@ def test_report_rebuild(run_a, tmp_path):
         call(["report", str(tmp_path / "nope")])
 
 
+def test_run_without_report_then_report(base, run_a, tmp_path):
+    out = tmp_path / "quiet"
+    rc, stdout = call(["run", str(base / "tiny.toml"), "--out", str(out), "--json", "--no-progress", "--no-report"])
+    assert rc == 0 and json.loads(stdout)["wheels"] == run_a[1]["wheels"]
+    # the report's products are left out: the page and the workshop's worklist
+    assert sorted(p.name for p in out.iterdir()) == sorted(set(sim.RUN_FILES) - {"report.html", "worklist.csv"})
+    rc, _ = call(["report", str(out)])
+    assert rc == 0 and "Run report: tiny" in (out / "report.html").read_text(encoding="utf-8")
+    assert sorted(p.name for p in out.iterdir()) == sorted(sim.RUN_FILES)
+
+
 def test_compare_two_runs(run_a, run_b, tmp_path):
     html = tmp_path / "cmp" / "what-if.html"
     rc, stdout = call(["compare", str(run_a[0]), str(run_b), "--out", str(html), "--json"])

@@ -60,6 +60,9 @@ def _args_run(p):
                         "measured diameter and profile")
     p.add_argument("--yes", action="store_true",
                    help=f"run even when the estimated time is above {MAX_ESTIMATE_H:g} h")
+    p.add_argument("--no-report", action="store_true",
+                   help="write no report.html and worklist.csv (2 s of a small run; `fleetwear report DIR` "
+                        "writes them later)")
 
 
 def _args_report(p):
@@ -124,7 +127,7 @@ def cmd_run(args):
         with contextlib.redirect_stdout(sys.stderr):
             result = api.run(cfg, out, workers=args.workers, scheduler=args.scheduler,
                              progress=not args.no_progress, force=args.force, resume=args.resume,
-                             initial_profiles=args.initial_profiles)
+                             initial_profiles=args.initial_profiles, write_report=not args.no_report)
     except KeyboardInterrupt:
         sys.stderr.write(_interrupted(args, out) + "\n")
         raise
