@@ -24,10 +24,11 @@ DEFAULT_REPORTS_DIR = Path("reports")
 DEFAULT_COMPARE_FILE = DEFAULT_REPORTS_DIR / "compare.html"
 """``compare`` writes its page here unless ``--out`` is given."""
 
-CPU_S_PER_WHEEL_STEP = 0.12
-"""CPU time of one wheel and mileage step with the closed loop, measured with
-configs/crh3-fleet.toml (256 wheels x 30 steps in 464 s on 2 threads, docs/performance.md);
-the basis of ``run``'s estimate [s]."""
+CPU_S_PER_WHEEL_STEP = 0.04
+"""CPU time of one wheel and mileage step with the closed loop: 0.031 measured with
+configs/crh3-fleet.toml, 10,000 wheels x 2 steps (612 CPU-s, docs/performance.md, issue 12),
+rounded up for the later steps of a life, which take more windows (7-9 against 5.4); the basis
+of ``run``'s estimate [s]."""
 
 MAX_ESTIMATE_H = 12.0
 """``run`` refuses a run estimated above this many hours, unless ``--yes`` [h]."""
