@@ -196,30 +196,6 @@ def test_numpy_backend_equals_taichi_backend(calibrated, taichi_engine, extras):
     np.testing.assert_allclose(rt.revolutions, rn.revolutions, rtol=1e-15)
 
 
-@pytest.mark.parametrize("extras", [{"taper": True}, {"revolution_slots": 2}], ids=["tapered", "slots"])
-def test_run_groups_is_run_per_group_bitwise(calibrated, taichi_engine, extras):
-    """Several window lengths in one launch (each block its own window) give each group what
-    run() gives it alone, to the bit: state, extremes, histories, bins."""
-    p = calibrated
-    b, s, kw = _feature_case(p)
-    kw.update(extras)
-    groups = [np.arange(0, 37, 3), np.arange(1, 37, 3), np.arange(2, 37, 3)[:5]]
-    durations = [0.01, 0.02, 0.0125]
-    eng = taichi_engine.TaichiEngine(p)
-    together = eng.run_groups(b, s, durations, groups, **kw)
-    for g, d, rt in zip(groups, durations, together):
-        ra = eng.run(b.subset(g), s.subset(g), d, **{**kw, "load_profile_n": kw["load_profile_n"][g]})
-        for f in ("x_m", "v_m_s", "z_m", "force_n", "t_s", "theta_rad"):
-            np.testing.assert_array_equal(getattr(rt.state, f), getattr(ra.state, f), err_msg=f)
-        for f in ("amplitude_m", "previous_amplitude_m", "revolutions", "x_m", "force_n", "force_angle_sum_n",
-                  "angle_bin_steps"):
-            np.testing.assert_array_equal(getattr(rt, f), getattr(ra, f), err_msg=f)
-        if extras.get("revolution_slots"):
-            np.testing.assert_array_equal(rt.force_angle_aligned_n, ra.force_angle_aligned_n)
-        assert rt.steps == ra.steps and rt.x_m.shape == ra.x_m.shape
-    assert len({r.steps for r in together}) == 3
-
-
 def test_engines_without_extras_agree_and_bins_average_force(literal, taichi_engine):
     # literal preset at steady sliding: a constant creep force, so every bin averages to it
     p = literal

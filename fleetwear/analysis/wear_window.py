@@ -315,35 +315,37 @@ def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, mod
     out = GrowthWindow(np.zeros((n, MAX_MARCHED_ORDER + 1), dtype=complex), np.zeros(n, dtype=bool),
                        np.full(n, np.nan), np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n),
                        EngineState.steady_sliding(params, quiet))
-    # one spin-up for all wheels (cold and warm apart), then every window length in one launch:
-    # the fewer and fuller the kernel calls, the fewer idle lanes and threads (no wheel's result
-    # depends on the others)
+    # one spin-up for all wheels (cold and warm apart), then the measured windows by length: the
+    # fewer and fuller the kernel calls, the fewer idle lanes (no wheel's result depends on the others)
     on = np.any(coeffs != 0)
     load = _kernel_load_profile(coeffs, theta) if on else None
     start = _spun_up(engine, params, quiet, load, dynamics, numerics)
-    # the coherent bound's revolution slots count from the window's start: its frame restarts there
-    shift = np.zeros(n) if loop else start.theta_rad.copy()
-    start.theta_rad = start.theta_rad - shift
-    frame = theta + shift
-    if load is not None and not loop:
-        load = _kernel_load_profile(coeffs, frame)
-    lengths = np.unique(steps)
-    groups = [np.flatnonzero(steps == k) for k in lengths]
-    results = engine.run_groups(quiet, start, [int(k) * dt for k in lengths], groups,
-                                record_every=numerics.record_every, record=("force",), angle_bins=FORCE_BINS,
-                                revolution_slots=0 if loop else int(numerics.aligned_revolutions),
-                                load_profile_n=load, taper=loop, wear_law=params.wear_law)
-    for idx, res in zip(groups, results):
-        res.state.theta_rad = res.state.theta_rad + shift[idx]     # the end angle from the spin-up start
-        _window_outcome(params, quiet.subset(idx), res, frame[idx], unstable[idx], line_method, out, idx)
+    for n_steps in np.unique(steps):
+        idx = np.flatnonzero(steps == n_steps)
+        _run_group(engine, params, quiet.subset(idx), coeffs[idx], None if load is None else load[idx],
+                   start.subset(idx), theta[idx], int(n_steps) * dt, loop, unstable[idx], numerics, line_method,
+                   out, idx)
     return out
 
 
-def _window_outcome(params, quiet, res, frame, unstable, line_method, out, idx):
-    """What the measured window ``res`` of wheels ``idx`` (sharing its length) tells the march,
-    into ``out[idx]``: the wear turned back from the window's frame (angle 0 at the wheel angle
-    ``frame``), the creep-force line, the verdicts, the end state."""
+def _run_group(engine, params, quiet, coeffs, load, start, theta, duration_s, loop, unstable, numerics,
+               line_method, out, idx):
+    """The measured window of wheels that share its length, from their spun-up ``start``;
+    results into ``out[idx]``.
+
+    The kernel works in a local frame whose angle 0 is the wheel's angle ``theta`` at the
+    spin-up start: the load profile ``load`` is turned into it, the wear turned back. The
+    coherent bound's revolution slots count from the window's start, so its frame restarts there."""
     from .single import creep_force_line_hz
+    shift = np.zeros(quiet.n_wheels) if loop else start.theta_rad.copy()
+    start.theta_rad = start.theta_rad - shift
+    frame = theta + shift
+    if load is not None and not loop:                       # the frame restarted: turn the load into it
+        load = _kernel_load_profile(coeffs, frame)
+    res = engine.run(quiet, start, duration_s, record_every=numerics.record_every, record=("force",),
+                     angle_bins=FORCE_BINS, revolution_slots=0 if loop else int(numerics.aligned_revolutions),
+                     load_profile_n=load, taper=loop, wear_law=params.wear_law)
+    res.state.theta_rad = res.state.theta_rad + shift      # the end angle from the spin-up start
     out.wear_m[idx] = _wear_coefficients(params, res, frame)
     sustained = res.self_excited()
     line = creep_force_line_hz(params, res, sustained, line_method)

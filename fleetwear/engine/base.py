@@ -61,25 +61,10 @@ class EngineBase:
         -------
         WindowResult
         """
-        return self.run_groups(batch, state, [duration_s], None, record_every=record_every, angle_bins=angle_bins,
-                               record=record, load_profile_n=load_profile_n, revolution_slots=revolution_slots,
-                               taper=taper, wear_law=wear_law)[0]
-
-    def run_groups(self, batch: WheelBatch, state: EngineState, durations_s, groups, record_every=0, angle_bins=0,
-                   record=RECORDABLE, load_profile_n=None, revolution_slots=0, taper=False,
-                   wear_law="force") -> list:
-        """Windows of several lengths at once: the wheels ``groups[g]`` (index arrays into the
-        batch; None: one group of all wheels) over ``durations_s[g]`` [s] each, every other
-        argument as :meth:`run`. Returns one :class:`WindowResult` per group, each the same as
-        :meth:`run` on that group alone (no wheel's result depends on the others); a backend may
-        run all groups in one launch (:class:`~fleetwear.engine.taichi_engine.TaichiEngine`)."""
         n = batch.n_wheels
         if state.n_wheels != n:
             raise UserInputError("state", f"{state.n_wheels} wheels", f"{n} wheels like the batch")
-        groups = [np.arange(n)] if groups is None else [np.asarray(g, dtype=np.int64) for g in groups]
-        if len(groups) != len(durations_s):
-            raise ValueError(f"{len(groups)} groups but {len(durations_s)} durations")
-        steps = [window_steps(d, self.dt_s) for d in durations_s]
+        n_steps = window_steps(duration_s, self.dt_s)
         record_every = int(require_nonnegative("record_every", record_every))
         angle_bins = int(require_nonnegative("angle_bins", angle_bins))
         revolution_slots = int(require_nonnegative("revolution_slots", revolution_slots)) if angle_bins else 0
@@ -87,6 +72,7 @@ class EngineBase:
         unknown = set(record) - set(RECORDABLE)
         if unknown:
             raise UserInputError("record", sorted(unknown)[0], f"one of {', '.join(RECORDABLE)}")
+        n_rec = n_steps // record_every if record_every else 0
         if wear_law not in WEAR_LAWS:
             raise UserInputError("wear_law", wear_law, f"one of {', '.join(WEAR_LAWS)}")
         profile = None
@@ -96,35 +82,15 @@ class EngineBase:
                 raise UserInputError("load_profile_n", profile.shape, f"an array of shape ({n}, K) with K >= 2")
             if not np.all(np.isfinite(profile)):
                 raise UserInputError("load_profile_n", "non-finite values", "finite dynamic loads [N]")
-        angle_step = batch.angular_speed_rad_s * self.dt_s          # = prepare(...).angle_step_rad
-        if angle_bins and angle_bins * float(np.max(angle_step)) > 2.0 * np.pi:
+        coeffs = prepare(self.params, batch, self.dt_s)
+        if angle_bins and angle_bins * float(np.max(coeffs.angle_step_rad)) > 2.0 * np.pi:
             raise UserInputError("angle_bins", angle_bins,
-                                 f"at most {int(2.0 * np.pi / np.max(angle_step))} bins: a bin must "
+                                 f"at most {int(2.0 * np.pi / np.max(coeffs.angle_step_rad))} bins: a bin must "
                                  "span at least one step of the fastest wheel (or use a smaller dt_s)")
-        taper = bool(taper) and bool(angle_bins)
-        raws = self._advance_groups(batch, state, groups, steps, record_every, rec, angle_bins, profile,
-                                    revolution_slots, taper, wear_law == "work")
-        return [self._result(raw, state.subset(g), angle_step[g], n_steps, record_every, rec, angle_bins,
-                             revolution_slots, taper)
-                for raw, g, n_steps in zip(raws, groups, steps)]
-
-    def _advance_groups(self, batch, state, groups, steps, record_every, record, angle_bins, profile,
-                        revolution_slots, taper, work) -> list:
-        """The raw outputs of :meth:`_advance` for each group, one call per group (a backend that
-        can run several window lengths in one launch overrides this)."""
-        out = []
-        for g, n_steps in zip(groups, steps):
-            i_half, i_q3 = quarter_steps(n_steps)
-            n_rec = n_steps // record_every if record_every else 0
-            out.append(self._advance(prepare(self.params, batch.subset(g), self.dt_s), state.subset(g), n_steps,
-                                     i_half, i_q3, record_every, n_rec, record, angle_bins,
-                                     None if profile is None else profile[g], revolution_slots, taper, work))
-        return out
-
-    def _result(self, raw, state, angle_step, n_steps, record_every, rec, angle_bins, revolution_slots,
-                taper) -> WindowResult:
-        """The :class:`WindowResult` of one group's raw outputs."""
-        n_rec = n_steps // record_every if record_every else 0
+        i_half, i_q3 = quarter_steps(n_steps)
+        raw = self._advance(coeffs, state, n_steps, i_half, i_q3, record_every, n_rec, rec,
+                            angle_bins, profile, revolution_slots, bool(taper) and bool(angle_bins),
+                            wear_law == "work")
         t_end = state.t_s + n_steps * self.dt_s
         new_state = EngineState(raw["x"], raw["v"], raw["z"], raw["force"], t_end, raw["theta"])
         ext = raw["extremes"]  # (4, n): min/max of x over the third and the last quarter
@@ -134,7 +100,7 @@ class EngineBase:
             previous_amplitude_m=0.5 * (ext[1] - ext[0]),
             dt_s=self.dt_s, steps=n_steps, duration_s=n_steps * self.dt_s,
             record_every=record_every, engine=self.name,
-            revolutions=n_steps * angle_step / (2.0 * np.pi),
+            revolutions=n_steps * coeffs.angle_step_rad / (2.0 * np.pi),
         )
         if record_every:
             res.time_s = (np.arange(1, n_rec + 1) * record_every) * self.dt_s

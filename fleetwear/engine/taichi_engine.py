@@ -1,7 +1,6 @@
 """The fleet dynamics engine: the scheme of :mod:`fleetwear.engine.scheme` in one Taichi kernel.
 
-One kernel launch advances every wheel over a whole window (or over the windows of several
-lengths at once, :meth:`~fleetwear.engine.base.EngineBase.run_groups`: each block its own). The wheel loop is the outer,
+One kernel launch advances every wheel over a whole window. The wheel loop is the outer,
 parallel loop; inside it a block of ``lanes`` wheels runs the time loop with its state in
 registers / the stack, and the step is written per lane in a loop over the block that LLVM
 vectorises (``interleave`` independent copies per iteration hide the latency of the long
@@ -30,7 +29,7 @@ import taichi as ti  # kernels are defined at import but compiled on first call,
 
 from .. import _taichi
 from .base import DEFAULT_DT_S, EngineBase
-from .scheme import CREEP_SPEED_FLOOR_M_S, EXP_ARG_MIN, PHI1_SERIES_MAX, prepare, quarter_steps, taper_phasor  # noqa: F401
+from .scheme import CREEP_SPEED_FLOOR_M_S, EXP_ARG_MIN, PHI1_SERIES_MAX, taper_phasor  # noqa: F401
 from .taichi_kernels import (_N_P, _P_BW, _P_C0, _P_CR, _P_DF, _P_DPS, _P_DTH, _P_FS, _P_KCP,  # noqa: F401
                              _P_KD, _P_OSC, _P_PS0, _P_S0, _P_SR, _P_VB, _REC_BITS, _S_F, _S_TH, _S_V, _S_X,
                              _S_Z, LOAD_FACTOR_FLOOR, TWO_PI, _advance_kernel, _block_steps, _flush_visit,
@@ -89,23 +88,22 @@ class TaichiEngine(EngineBase):
             buf.fill(0.0)
         return buf
 
-    def _advance_groups(self, batch, state, groups, steps, record_every, record, angle_bins, profile,
-                        revolution_slots, taper, work) -> list:
-        """Every group in ONE launch: each group's wheels fill whole blocks of ``lanes`` (the
-        last block padded with the group's last wheel, whose padding lanes are discarded), and
-        each block runs its group's window (``bsteps``, ``btaper``). The raw outputs of each
-        group are views of the launch's arrays (the bins buffer is reused by the next launch)."""
+    @staticmethod
+    def _pad(a, n_pad):
+        """Pad the last axis to n_pad by repeating the last wheel (padding lanes are discarded)."""
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape[-1] == n_pad:
+            return np.ascontiguousarray(a)
+        pad = [(0, 0)] * (a.ndim - 1) + [(0, n_pad - a.shape[-1])]
+        return np.pad(a, pad, mode="edge")
+
+    def _advance(self, c, state, n_steps, i_half, i_q3, record_every, n_rec, record,
+                 angle_bins, profile, revolution_slots, taper, work):
+        n = c.n_wheels
         L = self.lanes
-        blocks = [-(-len(g) // L) for g in groups]
-        # lane -> wheel of the batch, group by group
-        lane_src = np.concatenate([np.concatenate([g, np.full(b * L - len(g), g[-1])]) if len(g) else g
-                                   for g, b in zip(groups, blocks)]).astype(np.int64)
-        first_lane = np.concatenate([[0], np.cumsum(blocks)[:-1]]).astype(np.int64) * L
-        n_pad = lane_src.size
-        c = prepare(self.params, batch.subset(lane_src), self.dt_s)
-        st0 = state.subset(lane_src)
-        c0, s0 = c.load_phase_mid_step(st0.t_s)
-        wp = np.empty((_N_P, n_pad))
+        n_pad = -(-n // L) * L
+        c0, s0 = c.load_phase_mid_step(state.t_s)
+        wp = np.empty((_N_P, n))
         wp[_P_OSC:_P_OSC + 9] = c.oscillator
         wp[_P_VB] = c.slip_speed_m_s
         wp[_P_FS] = c.sliding_force_n
@@ -121,26 +119,19 @@ class TaichiEngine(EngineBase):
         kp = profile.shape[1] if profile is not None else 1
         # the profile position of the first mid-step angle, in profile bins from the first centre;
         # it then advances by the angle step (additions only: the same in every lane)
-        wp[_P_PS0] = np.mod(st0.theta_rad + 0.5 * c.angle_step_rad, TWO_PI) * (kp / TWO_PI) - 0.5
+        wp[_P_PS0] = np.mod(state.theta_rad + 0.5 * c.angle_step_rad, TWO_PI) * (kp / TWO_PI) - 0.5
         wp[_P_DPS] = c.angle_step_rad * (kp / TWO_PI)
-        st = np.ascontiguousarray(np.stack([st0.x_m, st0.v_m_s, st0.z_m, st0.force_n, st0.theta_rad]))
+        wp = self._pad(wp, n_pad)
+        st = self._pad(np.stack([state.x_m, state.v_m_s, state.z_m, state.force_n, state.theta_rad]), n_pad)
         ext = np.zeros((4, n_pad))
         rec_bits = sum(_REC_BITS[k] for k in record)
         n_vars = bin(rec_bits).count("1")
-        n_recs = [n_steps // record_every if record_every else 0 for n_steps in steps]
-        hist = np.empty((n_vars, n_pad, max(n_recs))) if rec_bits else np.zeros((1, 1, 1))
+        hist = np.empty((n_vars, n_pad, n_rec)) if rec_bits else np.zeros((1, 1, 1))
         n_slots = revolution_slots + 1 if revolution_slots else 1  # + the slot of later revolutions
         bins = self._zeroed_bins((2 * angle_bins * n_slots, n_pad)) if angle_bins else np.zeros((2, 1))
         use_prof = profile is not None
-        prof = np.ascontiguousarray(profile[lane_src].T) if use_prof else np.zeros((1, 1))
+        prof = self._pad(np.ascontiguousarray(profile.T), n_pad) if use_prof else np.zeros((1, 1))
         n_blocks = n_pad // L
-        bsteps = np.empty((4, n_blocks), dtype=np.int32)
-        btaper = np.empty((4, n_blocks))
-        b0 = 0
-        for b, n_steps, n_rec in zip(blocks, steps, n_recs):
-            bsteps[:, b0:b0 + b] = np.array([n_steps, *quarter_steps(n_steps), n_rec], dtype=np.int32)[:, None]
-            btaper[:, b0:b0 + b] = np.array(taper_phasor(n_steps))[:, None]
-            b0 += b
         threads = _taichi.active_threads() or 1
         rep = max(1, -(-512 * threads // n_blocks)) if threads > 1 else 1
         dyn = c.dynamic_load
@@ -149,26 +140,23 @@ class TaichiEngine(EngineBase):
             # steps per bin >= flush_every + 1 guarantees at most one bin change between flushes
             steps_per_bin = (TWO_PI / angle_bins) / max(float(np.max(c.angle_step_rad)), 1e-300)
             flush_every = int(max(1, min(1 << 20, math.floor(steps_per_bin) - 1)))
-        _advance_kernel(wp, st, ext, hist, bins, prof, bsteps, btaper, max(record_every, 1),
-                        flush_every, rep, max(angle_bins, 1), c.inv_stribeck_speed_s_per_m, c.stribeck_exponent,
-                        c.bristle_rate_dt_m_per_n, c.inv_bristle_stiffness_m_per_n, c.sigma0_n_per_m,
-                        c.sigma1_over_dt_n_per_m, c.sigma2_n_s_per_m, c.dt_s, dyn, bool(angle_bins), use_prof,
+        wc0, ws0, wcr, wsr = taper_phasor(n_steps)
+        _advance_kernel(wp, st, ext, hist, bins, prof, n_steps, i_half, i_q3, max(record_every, 1), n_rec,
+                        flush_every, rep, max(angle_bins, 1), c.inv_stribeck_speed_s_per_m, c.stribeck_exponent, c.bristle_rate_dt_m_per_n,
+                        c.inv_bristle_stiffness_m_per_n, c.sigma0_n_per_m, c.sigma1_over_dt_n_per_m,
+                        c.sigma2_n_s_per_m, c.dt_s, wc0, ws0, wcr, wsr, dyn, bool(angle_bins), use_prof,
                         bool(taper), bool(work), rec_bits, L, self.interleave)
-        raw_bins = bins.reshape(2, n_slots, angle_bins, n_pad) if angle_bins else None
-        out = []
-        for g, a, n_steps, n_rec in zip(groups, first_lane, steps, n_recs):
-            lanes = slice(int(a), int(a) + len(g))
-            theta = st[_S_TH, lanes]
-            if not (angle_bins or use_prof):  # θ does not enter the step: advance it in one go
-                theta = np.mod(st0.theta_rad[lanes] + n_steps * c.angle_step_rad[lanes], TWO_PI)
-            raw = {"x": st[_S_X, lanes].copy(), "v": st[_S_V, lanes].copy(), "z": st[_S_Z, lanes].copy(),
-                   "force": st[_S_F, lanes].copy(), "theta": theta.copy(), "extremes": ext[:, lanes].copy(),
-                   "history": {k: hist[_slot(rec_bits, _REC_BITS[k]), lanes, :n_rec] for k in record}}
-            if angle_bins:
-                # (n, slots, K) views of the kernel's (sums | counts, slot, K, wheel) rows: no copy
-                raw["bins"] = np.moveaxis(raw_bins[0][..., lanes], 2, 0)
-                raw["bin_steps"] = np.moveaxis(raw_bins[1][..., lanes], 2, 0)
-            out.append(raw)
+        theta = st[_S_TH, :n]
+        if not (angle_bins or use_prof):  # θ does not enter the step: advance it in one go
+            theta = np.mod(state.theta_rad + n_steps * c.angle_step_rad, TWO_PI)
+        out = {"x": st[_S_X, :n].copy(), "v": st[_S_V, :n].copy(), "z": st[_S_Z, :n].copy(),
+               "force": st[_S_F, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
+               "history": {k: hist[_slot(rec_bits, _REC_BITS[k]), :n] for k in record}}
+        if angle_bins:
+            # (n, slots, K) views of the kernel's (sums | counts, slot, K, wheel) rows: no copy
+            raw = bins.reshape(2, n_slots, angle_bins, n_pad)[..., :n]
+            out["bins"] = np.moveaxis(raw[0], 2, 0)
+            out["bin_steps"] = np.moveaxis(raw[1], 2, 0)
         return out
 
     # -- checks -------------------------------------------------------------------------

@@ -1,7 +1,6 @@
 """The fleet kernel: the scheme of :mod:`fleetwear.engine.scheme` advancing every wheel over a window.
 
-One launch of ``_advance_kernel`` advances every wheel over a whole window; each block of
-``lanes`` wheels reads its own window length, so that windows of several lengths share a launch. The wheel loop is
+One launch of ``_advance_kernel`` advances every wheel over a whole window. The wheel loop is
 the outer, parallel loop; inside it a block of ``lanes`` wheels runs the time loop with its
 state in registers / the stack, and the step (``_lane_step``) is written per lane in a loop
 over the block that LLVM vectorises (``interleave`` independent copies per iteration hide the
@@ -224,10 +223,9 @@ def _block_steps(i0, i1, X: ti.template(), V: ti.template(), Z: ti.template(), F
 def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     ext: ti.types.ndarray(dtype=ti.f64, ndim=2), hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
                     bins: ti.types.ndarray(dtype=ti.f64, ndim=2), prof: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                    bsteps: ti.types.ndarray(dtype=ti.i32, ndim=2), btaper: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                    record_every: ti.i32,
+                    n_steps: ti.i32, i_half: ti.i32, i_q3: ti.i32, record_every: ti.i32, n_rec: ti.i32,
                     flush_every: ti.i32, rep: ti.i32, kbins: ti.i32, inv_vs: ti.f64, phi: ti.f64, szdt: ti.f64, inv_sz: ti.f64, s0: ti.f64,
-                    s1dt: ti.f64, s2: ti.f64, dt: ti.f64,
+                    s1dt: ti.f64, s2: ti.f64, dt: ti.f64, wc0: ti.f64, ws0: ti.f64, wcr: ti.f64, wsr: ti.f64,
                     dyn: ti.template(), angle: ti.template(), use_prof: ti.template(), taper: ti.template(),
                     work: ti.template(), rec: ti.template(), lanes: ti.template(), group: ti.template()):
     n_blocks = st.shape[1] // lanes
@@ -240,21 +238,9 @@ def _advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.nda
     prof_scale = kp / TWO_PI
     # Taichi gives each CPU thread at least 512 iterations of a loop with a run-time bound:
     # repeat each block index `rep` times so that the blocks spread over all threads.
-    # Each block has its own window (`bsteps`: steps, the starts of its third and last quarter,
-    # history samples; `btaper`: the Hann phasor at step 0 and its rotation), so that wheels of
-    # several window lengths run in one launch, each block padded with its own wheels.
     for ib in range(n_blocks * rep):
         if ib % rep == 0:
-            blk = ib // rep
-            base = blk * lanes
-            n_steps = bsteps[0, blk]
-            i_half = bsteps[1, blk]
-            i_q3 = bsteps[2, blk]
-            n_rec = bsteps[3, blk]
-            wc0 = btaper[0, blk]
-            ws0 = btaper[1, blk]
-            wcr = btaper[2, blk]
-            wsr = btaper[3, blk]
+            base = (ib // rep) * lanes
             X = ti.Vector.zero(ti.f64, lanes)
             V = ti.Vector.zero(ti.f64, lanes)
             Z = ti.Vector.zero(ti.f64, lanes)
