@@ -4,11 +4,11 @@
 ``configs/crh3-fleet.toml``, 3 steps of 10,000 km, closed loop). The issue's tolerances:
 dominant order identical in >= 99 % of rows, polygon amplitude within 2 % at p95.
 
-The changes since (one spin-up call for all wheels of a window, the measured windows grouped by
-length only, the kernel's phases in a run-time loop) are exact up to rounding, which the loop
-amplifies to ~1e-12 here; a change of the numerics itself moves these rows by far more (a dt
-1e-4 shorter: 0.6 % at p95 after one step, 7 % after six, docs/performance.md), so the 2 %
-would catch one."""
+The changes since are exact up to rounding (one spin-up call for all wheels of a window, the
+measured windows grouped by length only, the kernel's phases in a run-time loop: ~1e-12 here) or
+close to it (the Stribeck curve's exp and log of lower degree, g within 3e-10: 5.4e-9 at p95); a
+change of the numerics itself moves these rows by far more (a dt 1e-4 shorter: 0.6 % at p95 after
+one step, 7 % after six, docs/performance.md), so the 2 % would catch one."""
 import sys
 from pathlib import Path
 
