@@ -12,7 +12,6 @@ one step, 7 % after six, docs/performance.md), so the 2 % would catch one."""
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -25,22 +24,10 @@ pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs")
 
 
 def _previous():
-    head = PREVIOUS.read_text().splitlines()[0]
-    wheels = int(head.split("--wheels ")[1].split()[0])
-    steps = int(head.split("--horizon-km ")[1].split(",")[0]) // 10_000
-    return pd.read_csv(PREVIOUS, comment="#"), wheels, steps
+    return rows_script.read_rows(PREVIOUS)
 
 
-def compare_rows(previous: pd.DataFrame, current: pd.DataFrame) -> dict:
-    """Share of rows with the same dominant order (null = null) and verdict, and the quantiles of
-    the amplitude's relative difference, rows matched on (wheel_id, step)."""
-    m = previous.merge(current, on=["wheel_id", "step"], suffixes=("_prev", "_now"), validate="1:1")
-    assert len(m) == len(previous) == len(current)
-    same_order = m.dominant_order_prev.fillna(-1).to_numpy() == m.dominant_order_now.fillna(-1).to_numpy()
-    rel = np.abs(m.polygon_amplitude_um_now.to_numpy() / m.polygon_amplitude_um_prev.to_numpy() - 1.0)
-    return {"rows": len(m), "dominant_order_same": float(same_order.mean()),
-            "self_excited_same": float((m.self_excited_prev == m.self_excited_now).mean()),
-            "amplitude_p95": float(np.quantile(rel, 0.95)), "amplitude_max": float(rel.max())}
+compare_rows = rows_script.compare_rows
 
 
 def test_compare_rows_catches_a_changed_result():
