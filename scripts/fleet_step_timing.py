@@ -3,7 +3,7 @@
 Runs ``configs/crh3-fleet.toml`` with WHEELS wheels over STEPS steps of 10,000 km through
 ``ShardSimulator`` (one shard, after a 2-wheel step that compiles the kernels) and prints one
 JSON object: the package it ran (so that two code paths can be compared by alternating
-processes with ``PYTHONPATH=<worktree>``), the ms per wheel-step of every step and the sum of the
+processes with ``PYTHONPATH=<worktree>``), the ms per wheel-step and the mean windows per wheel of every step, and the sum of the
 last step's amplitudes (to see that both sides computed the same fleet).
 
 Usage: ``python scripts/fleet_step_timing.py WHEELS STEPS``
@@ -27,12 +27,13 @@ def main(argv=None) -> int:
     warm.step(warm.initial_state(), 0)
     sim = ShardSimulator(cfg, np.arange(wheels))
     state = sim.initial_state()
-    ms = []
+    ms, windows = [], []
     for s in range(steps):
         t = time.perf_counter()
         lc = sim.step(state, s).lifecycle
         ms.append(round(1e3 * (time.perf_counter() - t) / wheels, 2))
-    print(json.dumps({"package": fw.__file__, "ms_per_wheel_step": ms,
+        windows.append(round(float(lc["windows"].mean()), 2))
+    print(json.dumps({"package": fw.__file__, "ms_per_wheel_step": ms, "windows_per_wheel_step": windows,
                       "amplitude_sum_um": float(np.sum(lc["polygon_amplitude_um"]))}))
     return 0
 
