@@ -1,13 +1,19 @@
-"""Which speeds grow which orders: the closed loop's linear growth rate per order over speed ×
-diameter (``fleetwear growth-map``), and the lock threshold against Adler's estimate.
+"""Which speeds grow which orders: the growth rate per order over speed × diameter × load ×
+damping (``fleetwear growth-map``), by two derivations, and the lock threshold against Adler's
+estimate.
 
-For every cell (speed, diameter) a round wheel is simulated first (its creep-force line f1
-and vibration), then the wheel with a small probe profile: ``probe_um`` on the orders of one
-residue class ``m ≡ j (mod groups)`` at a time, so that each order's own response
-``G_m = (W_m(probe) − W_m(round)) / δ_m`` is measured with its neighbours ``groups`` orders
-away (:func:`fleetwear.analysis.growth.growth_window`). The growth rate of order m is
-``−Re G_m`` per revolution, reported per 10,000 km; > 0 grows, < 0 decays. ``locked`` says
-whether the probe window's line sat on order m.
+* ``method="closed-loop"``: for every cell a round wheel is simulated first (its creep-force
+  line f1 and vibration), then the wheel with a small probe profile: ``probe_um`` on the orders
+  of one residue class ``m ≡ j (mod groups)`` at a time, so that each order's own response
+  ``G_m = (W_m(probe) − W_m(round)) / δ_m`` is measured with its neighbours ``groups`` orders
+  away (:func:`fleetwear.analysis.growth.growth_window`).
+* ``method="linear"``: the same gain composed from the model's transfer functions about steady
+  sliding, with no time stepping (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), split
+  into the vertical path alone and the lateral forced response. It holds where steady sliding
+  is stable; in a self-excited cell (a limit cycle) its rates are NaN.
+
+The growth rate of order m is ``−Re G_m`` per revolution, reported per 10,000 km; > 0 grows,
+< 0 decays. ``locked`` says whether the probe window's line sat on order m.
 """
 from __future__ import annotations
 
@@ -16,16 +22,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..engine.batch import WheelBatch
-from ..physics import wear, wheel
+from ..physics import loop_gain, stability, wear, wheel
 from .growth import GrowthNumerics, WheelDynamics, from_coefficients, growth_window, probe_phase
 from .polygon_growth import N_BINS
 
 MAP_ORDERS = 60
+METHODS = ("closed-loop", "linear")
 
 
 @dataclass
 class GrowthMap:
-    """Growth rates of orders 1..M over a speed × diameter grid (arrays (speeds, diameters, M))."""
+    """Growth rates of orders 1..M over a speed × diameter grid (arrays (speeds, diameters, M))
+    at one load and damping ratio."""
 
     speed_kmh: np.ndarray
     diameter_mm: np.ndarray
@@ -35,82 +43,189 @@ class GrowthMap:
     locked: np.ndarray
     line_hz: np.ndarray                 # (speeds, diameters): f1 of the round wheel (NaN: stable)
     probe_um: float
+    load_kn: float = float("nan")
+    damping_ratio: float = float("nan")
+    method: str = "closed-loop"
+    self_excited: np.ndarray | None = None          # (speeds, diameters): steady sliding unstable
+    vertical_growth_per_10000km: np.ndarray | None = None   # linear: the vertical path alone
+    lateral_growth_per_10000km: np.ndarray | None = None    # linear: the lateral forced response
+
+    def __post_init__(self):
+        shape = self.growth_per_10000km.shape
+        if self.self_excited is None:
+            self.self_excited = np.isfinite(self.line_hz)
+        for name in ("vertical_growth_per_10000km", "lateral_growth_per_10000km"):
+            if getattr(self, name) is None:
+                setattr(self, name, np.full(shape, np.nan))
 
     @classmethod
-    def from_frame(cls, df, probe_um: float) -> "GrowthMap":
-        """The map of :meth:`to_frame`'s table (a ``growth-map`` Parquet file read back)."""
+    def from_frame(cls, df, probe_um: float, load_kn=None, damping_ratio=None) -> "GrowthMap":
+        """The map of :meth:`to_frame`'s table (a ``growth-map`` Parquet file read back); of a
+        table over several loads or damping ratios, the one at ``load_kn`` and ``damping_ratio``
+        (default: the first of each)."""
+        from ..errors import UserInputError
+        for col, want in (("load_kn", load_kn), ("damping_ratio", damping_ratio)):
+            if col in df.columns:
+                values = np.unique(df[col].to_numpy())
+                pick = values[0] if want is None else want
+                if not np.any(np.isclose(values, pick)):
+                    raise UserInputError(col, want, f"one of the map's values {values.tolist()}")
+                df = df[np.isclose(df[col].to_numpy(), pick)]
         v, d, m = (np.unique(df[c].to_numpy()) for c in ("speed_kmh", "diameter_mm", "order"))
         df = df.sort_values(["speed_kmh", "diameter_mm", "order"])
         shape = (v.size, d.size, m.size)
         if len(df) != np.prod(shape):
-            from ..errors import UserInputError
             raise UserInputError("growth map", f"{len(df)} rows", f"a full speed x diameter x order grid {shape}")
-        grid = {c: df[c].to_numpy().reshape(shape) for c in ("growth_per_10000km", "travel_rad_per_10000km",
-                                                             "locked", "line_hz")}
+        cols = ["growth_per_10000km", "travel_rad_per_10000km", "locked", "line_hz"]
+        extra = [c for c in ("self_excited", "vertical_growth_per_10000km", "lateral_growth_per_10000km")
+                 if c in df.columns]
+        grid = {c: df[c].to_numpy().reshape(shape) for c in cols + extra}
+        first = df.iloc[0]
         return cls(v.astype(float), d.astype(float), m.astype(np.int64), grid["growth_per_10000km"],
                    grid["travel_rad_per_10000km"], grid["locked"].astype(bool), grid["line_hz"][:, :, 0],
-                   float(probe_um))
+                   float(probe_um), float(first.get("load_kn", np.nan)), float(first.get("damping_ratio", np.nan)),
+                   str(first.get("method", "closed-loop")),
+                   grid["self_excited"][:, :, 0].astype(bool) if "self_excited" in grid else None,
+                   grid.get("vertical_growth_per_10000km"), grid.get("lateral_growth_per_10000km"))
 
     def to_frame(self):
         import pandas as pd
         s, d, m = np.meshgrid(self.speed_kmh, self.diameter_mm, self.orders, indexing="ij")
         f2 = wheel.rotation_frequency(s / 3.6, d / 1e3)
+        per_cell = (lambda a: np.repeat(np.asarray(a)[:, :, None], self.orders.size, axis=2).ravel())
+        n = s.size
         return pd.DataFrame({
             "speed_kmh": s.ravel(), "diameter_mm": d.ravel(), "order": m.ravel().astype(np.int16),
             "growth_per_10000km": self.growth_per_10000km.ravel(),
             "travel_rad_per_10000km": self.travel_rad_per_10000km.ravel(),
             "locked": self.locked.ravel(),
-            "line_hz": np.repeat(self.line_hz[:, :, None], self.orders.size, axis=2).ravel(),
-            "line_over_f2": (np.repeat(self.line_hz[:, :, None], self.orders.size, axis=2) / f2).ravel(),
+            "line_hz": per_cell(self.line_hz),
+            "line_over_f2": (per_cell(self.line_hz) / f2.ravel()),
+            "load_kn": np.full(n, self.load_kn), "damping_ratio": np.full(n, self.damping_ratio),
+            "method": np.full(n, self.method, dtype=object), "self_excited": per_cell(self.self_excited),
+            "vertical_growth_per_10000km": self.vertical_growth_per_10000km.ravel(),
+            "lateral_growth_per_10000km": self.lateral_growth_per_10000km.ravel(),
         })
+
+
+@dataclass
+class _Cells:
+    """The flat cells of a grid (speed, diameter, load, damping), the speed varying slowest."""
+
+    speed_kmh: np.ndarray
+    diameter_mm: np.ndarray
+    load_n: np.ndarray
+    damping_ratio: np.ndarray
+    axes: tuple          # (speeds [km/h], diameters [mm], loads [N], damping ratios), as given
+
+    @classmethod
+    def grid(cls, params, speeds_kmh, diameters_mm, loads_n=None, damping_ratios=None) -> "_Cells":
+        axes = [np.atleast_1d(np.asarray(a, dtype=float)) for a in (
+            speeds_kmh, diameters_mm, params.wheel_load_n_default if loads_n is None else loads_n,
+            params.damping_ratio_default if damping_ratios is None else damping_ratios)]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return cls(*(a.ravel() for a in mesh), tuple(axes))
+
+    def split(self, flat):
+        """(cells, ...) -> one (speeds, diameters, ...) array per (load, damping) pair, the
+        load varying slowest (the order of :meth:`pairs`)."""
+        s, d, nl, nx = (a.size for a in self.axes)
+        a = np.asarray(flat).reshape((s, d, nl, nx) + np.shape(flat)[1:])
+        return [a[:, :, i, j] for i in range(nl) for j in range(nx)]
+
+    def pairs(self):
+        """The (load [N], damping ratio) of each map, in :meth:`split`'s order."""
+        return [(float(ld), float(xi)) for ld in self.axes[2] for xi in self.axes[3]]
+
+
+def growth_maps(params, speeds_kmh, diameters_mm, loads_n=None, damping_ratios=None, method: str = "closed-loop",
+                n_orders: int = MAP_ORDERS, probe_um: float = 0.1, groups: int = 10,
+                numerics: GrowthNumerics | None = None, engine=None) -> list[GrowthMap]:
+    """One :class:`GrowthMap` per (load [N], damping ratio) pair, each over speed × diameter, by
+    ``method`` (:data:`METHODS`). The closed loop simulates every cell of every map in one batch."""
+    if method not in METHODS:
+        from ..errors import UserInputError
+        raise UserInputError("method", method, f"one of {', '.join(METHODS)}")
+    cells = _Cells.grid(params, speeds_kmh, diameters_mm, loads_n, damping_ratios)
+    rates = (_linear_rates if method == "linear" else _closed_loop_rates)(
+        params, cells, n_orders=n_orders, probe_um=probe_um, groups=groups, numerics=numerics, engine=engine)
+    unstable = stability.growth_rate(params, cells.speed_kmh / 3.6, cells.load_n, cells.damping_ratio)[0] > 0
+    per = 1e4 * wear.revolutions_per_km(cells.diameter_mm / 1e3)[:, None]
+    parts = {k: cells.split(v) for k, v in (
+        ("growth", -rates["gain"].real * per), ("travel", -rates["gain"].imag * per),
+        ("vertical", -rates["vertical"].real * per), ("lateral", -rates["lateral"].real * per),
+        ("locked", rates["locked"]), ("line", rates["line_hz"]), ("unstable", unstable))}
+    v, d = cells.axes[:2]
+    orders = np.arange(1, n_orders + 1)
+    return [GrowthMap(v, d, orders, parts["growth"][i], parts["travel"][i], parts["locked"][i], parts["line"][i],
+                      probe_um if method == "closed-loop" else 0.0, ld / 1e3, xi, method, parts["unstable"][i],
+                      parts["vertical"][i], parts["lateral"][i])
+            for i, (ld, xi) in enumerate(cells.pairs())]
 
 
 def growth_map(params, speeds_kmh, diameters_mm, n_orders: int = MAP_ORDERS, probe_um: float = 0.1,
                groups: int = 10, load_n=None, damping_ratio=None, numerics: GrowthNumerics | None = None,
-               engine=None) -> GrowthMap:
-    """Linear growth rate of orders 1..``n_orders`` on a round wheel at every speed × diameter."""
+               engine=None, method: str = "closed-loop") -> GrowthMap:
+    """Growth rate of orders 1..``n_orders`` on a round wheel at every speed × diameter, at one
+    load [N] and damping ratio (the preset's by default)."""
+    return growth_maps(params, speeds_kmh, diameters_mm, load_n, damping_ratio, method, n_orders, probe_um, groups,
+                       numerics, engine)[0]
+
+
+def _linear_rates(params, cells: _Cells, n_orders: int, **_) -> dict:
+    """:func:`fleetwear.physics.loop_gain.wear_loop_gain` per cell and order; NaN where steady
+    sliding is unstable (the linearisation about it does not describe a limit cycle)."""
+    col = (lambda a: np.asarray(a, dtype=float)[:, None])
+    orders = np.arange(1, n_orders + 1)[None, :]
+    g = loop_gain.wear_loop_gain(params, orders, col(cells.speed_kmh / 3.6), col(cells.diameter_mm / 1e3),
+                                 col(cells.load_n), col(cells.damping_ratio))
+    unstable = stability.growth_rate(params, cells.speed_kmh / 3.6, cells.load_n, cells.damping_ratio)[0] > 0
+    nan = np.where(unstable, np.nan, 0.0)[:, None]
+    n = cells.speed_kmh.size
+    return {"gain": g.gain + nan, "vertical": g.vertical + nan, "lateral": g.lateral + nan,
+            "locked": np.zeros((n, n_orders), dtype=bool), "line_hz": np.full(n, np.nan)}
+
+
+def _closed_loop_rates(params, cells: _Cells, n_orders: int, probe_um: float, groups: int,
+                       numerics: GrowthNumerics | None, engine) -> dict:
+    """The closed loop's probe gains per cell and order (module docstring)."""
     from ..engine.taichi_engine import default_engine
     numerics = numerics or GrowthNumerics()
     engine = engine or default_engine(params)
-    v = np.asarray(speeds_kmh, dtype=float)
-    d = np.asarray(diameters_mm, dtype=float)
-    vv, dd = (a.ravel() for a in np.meshgrid(v, d, indexing="ij"))
-    cells = vv.size
+    n = cells.speed_kmh.size
     k = N_BINS
-    batch = WheelBatch.from_values(params, speed_kmh=vv, diameter_m=dd / 1e3, load_n=load_n,
-                                   damping_ratio=damping_ratio)
-    round_dev = np.zeros((cells, k))
+    batch = WheelBatch.from_values(params, speed_kmh=cells.speed_kmh, diameter_m=cells.diameter_mm / 1e3,
+                                   load_n=cells.load_n, damping_ratio=cells.damping_ratio)
+    round_dev = np.zeros((n, k))
     # 1. round wheels: their line and vibration start the probe windows warm, of the right length
-    scout = growth_window(engine, params, batch, round_dev, np.zeros(cells), "closed-loop", numerics)
-    dyn = WheelDynamics.cold(cells)
-    dyn.take(np.arange(cells), scout, numerics.kick_m)
+    scout = growth_window(engine, params, batch, round_dev, np.zeros(n), "closed-loop", numerics)
+    dyn = WheelDynamics.cold(n)
+    dyn.take(np.arange(n), scout, numerics.kick_m)
     # 2. the round wheel again (the reference) and one probe per residue class, side by side
     orders = np.arange(1, n_orders + 1)
     phase = probe_phase(orders)
-    probes = [np.zeros((cells, k))]
+    probes = [np.zeros((n, k))]
     for j in range(groups):
-        c = np.zeros((cells, k // 2 + 1), dtype=complex)
+        c = np.zeros((n, k // 2 + 1), dtype=complex)
         sel = orders[(orders - 1) % groups == j]
         c[:, sel] = 1e-6 * probe_um * phase[sel - 1]
         probes.append(from_coefficients(c, k))
     times = len(probes)
-    big = batch.subset(np.tile(np.arange(cells), times))
-    win = growth_window(engine, params, big, np.concatenate(probes), np.zeros(cells * times), "closed-loop",
+    big = batch.subset(np.tile(np.arange(n), times))
+    win = growth_window(engine, params, big, np.concatenate(probes), np.zeros(n * times), "closed-loop",
                         numerics, dyn.tile(times))
-    w = win.wear_m.reshape(times, cells, -1)
-    rate = np.zeros((cells, n_orders), dtype=complex)
-    locked = np.zeros((cells, n_orders), dtype=bool)
+    w = win.wear_m.reshape(times, n, -1)
+    rate = np.zeros((n, n_orders), dtype=complex)
+    locked = np.zeros((n, n_orders), dtype=bool)
     f2 = wheel.rotation_frequency(batch.speed_m_s, batch.diameter_m)
-    line = win.line_hz.reshape(times, cells)
-    lock = win.locked.reshape(times, cells)
+    line = win.line_hz.reshape(times, n)
+    lock = win.locked.reshape(times, n)
     for j in range(groups):
         sel = orders[(orders - 1) % groups == j]
         rate[:, sel - 1] = (w[j + 1][:, sel] - w[0][:, sel]) / (1e-6 * probe_um * phase[sel - 1])
         locked[:, sel - 1] = _locked_order(lock[j + 1], line[j + 1], f2)[:, None] == sel[None, :]
-    per = 1e4 * wear.revolutions_per_km(batch.diameter_m)[:, None]
-    shape = (v.size, d.size, n_orders)
-    return GrowthMap(v, d, orders, (-rate.real * per).reshape(shape), (-rate.imag * per).reshape(shape),
-                     locked.reshape(shape), scout.line_hz.reshape(v.size, d.size), probe_um)
+    nan = np.full((n, n_orders), np.nan, dtype=complex)
+    return {"gain": rate, "vertical": nan, "lateral": nan, "locked": locked, "line_hz": scout.line_hz}
 
 
 def _locked_order(locked, line_hz, f2):
@@ -177,12 +292,17 @@ def lock_threshold_um(params, order: int, detuning_hz, amplitudes_um, diameter_m
 
 def fastest_orders(gm) -> list[dict]:
     """The order that grows fastest in each (speed, diameter) cell of a growth map:
-    ``speed_kmh``, ``diameter_mm``, ``fastest_order``, ``growth_per_10000km``, ``line_hz``."""
+    ``speed_kmh``, ``diameter_mm``, ``fastest_order``, ``growth_per_10000km``, ``line_hz``, the
+    map's ``load_kn`` and ``damping_ratio``, and ``self_excited`` (None and NaN where the map's
+    method does not derive the cell: the linear method past the Hopf point)."""
     best = []
     for i, v in enumerate(gm.speed_kmh):
         for j, d in enumerate(gm.diameter_mm):
-            m = int(np.argmax(gm.growth_per_10000km[i, j]))
-            best.append({"speed_kmh": float(v), "diameter_mm": float(d), "fastest_order": m + 1,
-                         "growth_per_10000km": float(gm.growth_per_10000km[i, j, m]),
-                         "line_hz": float(gm.line_hz[i, j])})
+            rates = gm.growth_per_10000km[i, j]
+            m = int(np.nanargmax(rates)) if np.isfinite(rates).any() else None   # NaN: not derived here
+            best.append({"speed_kmh": float(v), "diameter_mm": float(d),
+                         "fastest_order": None if m is None else m + 1,
+                         "growth_per_10000km": float("nan") if m is None else float(rates[m]),
+                         "line_hz": float(gm.line_hz[i, j]), "load_kn": gm.load_kn,
+                         "damping_ratio": gm.damping_ratio, "self_excited": bool(gm.self_excited[i, j])})
     return best

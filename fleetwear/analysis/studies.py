@@ -73,10 +73,10 @@ def preset_params(preset, wear_law: str | None = None) -> WheelRailParameters:
     return params.replace(wear_law=wear_law) if wear_law else params
 
 
-def checked_load_n(params, load_kn):
+def checked_load_n(params, load_kn, option: str = "--load-kn"):
     """Wheel load [N] from ``load_kn`` [kN] (in (0, :data:`MAX_LOAD_KN`]), or the preset's default."""
     return params.wheel_load_n_default if load_kn is None else _at_most(
-        "--load-kn", require_positive("--load-kn", load_kn), MAX_LOAD_KN, "kN") * 1e3
+        option, require_positive(option, load_kn), MAX_LOAD_KN, "kN") * 1e3
 
 
 def _at_most(option: str, value: float, maximum: float, unit: str) -> float:
@@ -96,13 +96,13 @@ def checked_revolutions(revolutions) -> float:
                     "revolutions")
 
 
-def checked_damping(params, damping_ratio):
+def checked_damping(params, damping_ratio, option: str = "--damping-ratio"):
     """Modal damping ratio ξ in [0, 1), or the preset's default [-]."""
     if damping_ratio is None:
         return params.damping_ratio_default
-    xi = require_nonnegative("--damping-ratio", damping_ratio)
+    xi = require_nonnegative(option, damping_ratio)
     if xi >= 1:
-        raise UserInputError("--damping-ratio", xi, "a damping ratio in [0, 1)")
+        raise UserInputError(option, xi, "a damping ratio in [0, 1)")
     return xi
 
 

@@ -229,15 +229,20 @@ def _args_growth_map(p):
     p.add_argument("--speeds-kmh", default="200:350:10", help="FROM:TO:STEP or a comma list [km/h]")
     p.add_argument("--diameters-mm", default="920,875,830", help="comma list [mm]")
     p.add_argument("--orders", type=int, default=60, help="orders 1..N")
-    p.add_argument("--probe-um", type=float, default=0.1, help="probe amplitude per order [µm]")
+    p.add_argument("--probe-um", type=float, default=0.1, help="closed-loop: probe amplitude per order [µm]")
+    p.add_argument("--method", choices=["closed-loop", "linear"], default="closed-loop",
+                   help="closed-loop: probe windows simulated; linear: the loop's transfer functions about "
+                        "steady sliding, in seconds (stable cells only: NaN past the Hopf point)")
+    p.add_argument("--loads-kn", help="comma list or FROM:TO:STEP of wheel loads P0 [kN] (default: the preset's)")
+    p.add_argument("--damping-ratios", help="comma list or FROM:TO:STEP of damping ratios ξ (default: the preset's)")
     p.add_argument("--out", default="reports/growth_map.parquet", help="output .parquet file")
     p.add_argument("--plot", default="reports/growth_map.png", help="output .png file")
     add_wear_law(p)
 
 
 def cmd_growth_map(args):
-    from ..analysis.growth_map import fastest_orders, growth_map
-    from ..analysis.studies import preset_params
+    from ..analysis.growth_map import fastest_orders, growth_maps
+    from ..analysis.studies import checked_damping, checked_load_n, preset_params
     from ..io.analysis import write_growth_map
     from ..io.field import DIAMETER_RANGE_MM
     from ..plots.growth import plot_growth_map
@@ -249,23 +254,37 @@ def cmd_growth_map(args):
         raise UserInputError("--speeds-kmh", args.speeds_kmh, "speeds > 0 km/h")
     if diameters.size == 0 or np.any((diameters < lo) | (diameters > hi)):
         raise UserInputError("--diameters-mm", args.diameters_mm, f"diameters in {lo:g}-{hi:g} mm")
-    if speeds.size * diameters.size > MAX_GRID_POINTS:
-        raise UserInputError("--speeds-kmh", args.speeds_kmh, f"at most {MAX_GRID_POINTS} cells of "
-                             f"speed x diameter (this is {speeds.size * diameters.size})")
+    loads = (np.array([params.wheel_load_n_default]) if args.loads_kn is None else
+             np.array([checked_load_n(params, x, "--loads-kn") for x in _grid(args.loads_kn, "--loads-kn")]))
+    dampings = (np.array([params.damping_ratio_default]) if args.damping_ratios is None else
+                np.array([checked_damping(params, x, "--damping-ratios")
+                          for x in _grid(args.damping_ratios, "--damping-ratios")]))
+    cells = speeds.size * diameters.size * loads.size * dampings.size
+    if loads.size == 0 or dampings.size == 0 or cells > MAX_GRID_POINTS:
+        raise UserInputError("--speeds-kmh", args.speeds_kmh, f"1 to {MAX_GRID_POINTS} cells of "
+                             f"speed x diameter x load x damping (this is {cells})")
     if not 1 <= args.orders <= 120:
         raise UserInputError("--orders", args.orders, "an integer in 1..120")
     probe = require_positive("--probe-um", args.probe_um)
     out = _check_out(args.out, "--out", ".parquet")
     plot = _check_out(args.plot, "--plot", ".png") if args.plot else None
-    gm = growth_map(params, speeds, diameters, n_orders=args.orders, probe_um=probe)
-    write_growth_map(out, gm, params, options_record(args))
+    maps = growth_maps(params, speeds, diameters, loads, dampings, method=args.method, n_orders=args.orders,
+                       probe_um=probe)
+    write_growth_map(out, maps, params, options_record(args))
     if plot:
-        plot_growth_map(gm, plot)
-    best = fastest_orders(gm)
-    obj = {"preset": params.name, "out": str(out), "plot": str(plot) if plot else None, "fastest": best}
-    emit(obj, args.json, f"wrote {out}" + (f" and {plot}" if plot else "") + "\n" + "\n".join(
-        f"  {b['speed_kmh']:5.0f} km/h, {b['diameter_mm']:.0f} mm: order {b['fastest_order']} grows fastest, "
-        f"{b['growth_per_10000km']:+.2f} per 10,000 km" for b in best))
+        plot_growth_map(maps[0], plot)
+    best = [b for gm in maps for b in fastest_orders(gm)]
+    obj = {"preset": params.name, "method": args.method, "out": str(out), "plot": str(plot) if plot else None,
+           "fastest": best}
+
+    def line(b):
+        where = f"  {b['speed_kmh']:5.0f} km/h, {b['diameter_mm']:.0f} mm, {b['load_kn']:g} kN, ξ {b['damping_ratio']:.4g}: "
+        if b["fastest_order"] is None:
+            return where + "self-excited (past the Hopf point): not derived by the linear method"
+        return where + f"order {b['fastest_order']} grows fastest, {b['growth_per_10000km']:+.2f} per 10,000 km"
+    emit(obj, args.json, f"wrote {out}" + (f" and {plot}" if plot else "")
+         + (f" (the plot: the first of {len(maps)} maps)" if plot and len(maps) > 1 else "") + "\n"
+         + "\n".join(line(b) for b in best))
 
 
 def _args_paper(p):

@@ -83,7 +83,7 @@ def write_spectra(path, freq_hz, amplitude_n, labels, params, options: dict) -> 
                      "frequency_hz": freq_hz, "amplitude_n": amp})
 
 
-GROWTH_MAP_SCHEMA = pa.schema([
+GROWTH_MAP_REQUIRED = pa.schema([
     _f("speed_kmh", pa.float64()),
     _f("diameter_mm", pa.float64()),
     _f("order", pa.int16()),
@@ -93,20 +93,34 @@ GROWTH_MAP_SCHEMA = pa.schema([
     _f("line_hz", pa.float64()),                 # f1 of the round wheel (NaN: not self-excited)
     _f("line_over_f2", pa.float64()),
 ])
+"""The columns every growth map has (files of fleetwear before the linear method too)."""
+
+GROWTH_MAP_SCHEMA = pa.schema(list(GROWTH_MAP_REQUIRED) + [
+    _f("load_kn", pa.float64()),                 # the map's wheel load P0 [kN]
+    _f("damping_ratio", pa.float64()),           # the map's damping ratio ξ [-]
+    _f("method", pa.string()),                   # "closed-loop" (probe windows) or "linear" (transfer functions)
+    _f("self_excited", pa.bool_()),              # steady sliding is unstable in the cell (past the Hopf point)
+    _f("vertical_growth_per_10000km", pa.float64()),  # linear: the vertical path alone (lateral frozen)
+    _f("lateral_growth_per_10000km", pa.float64()),   # linear: what the lateral forced response adds
+])
 
 
 def read_growth_map(path):
     """A growth-map Parquet file (:func:`write_growth_map`) as ``(frame, probe_um)``; a file that is
     not one is a one-line UserInputError."""
     from .parquet import read_metadata, read_table
-    table = read_table(path, schema=GROWTH_MAP_SCHEMA, what="a growth map written by `fleetwear growth-map`")
+    table = read_table(path, schema=GROWTH_MAP_REQUIRED, what="a growth map written by `fleetwear growth-map`")
     return table.to_pandas(), float(read_metadata(path).get("fleetwear.probe_um", "nan"))
 
 
 def write_growth_map(path, gm, params, options: dict) -> None:
-    """A :class:`~fleetwear.analysis.growth_map.GrowthMap`, one row per (speed, diameter, order)."""
+    """One or several :class:`~fleetwear.analysis.growth_map.GrowthMap` (a list: one per load and
+    damping ratio), one row per (speed, diameter, load, damping, order), a row group per map."""
+    maps = gm if isinstance(gm, (list, tuple)) else [gm]
     meta = analysis_metadata(params, options)
-    meta["fleetwear.probe_um"] = str(gm.probe_um)
-    df = gm.to_frame()
+    meta["fleetwear.probe_um"] = str(maps[0].probe_um)
+    meta["fleetwear.method"] = maps[0].method
     with TableWriter(path, GROWTH_MAP_SCHEMA, meta) as w:
-        w.write({c: df[c].to_numpy() for c in GROWTH_MAP_SCHEMA.names})
+        for one in maps:
+            df = one.to_frame()
+            w.write({c: df[c].to_numpy() for c in GROWTH_MAP_SCHEMA.names})

@@ -1,0 +1,95 @@
+"""The two derivations of the growth rate side by side: the closed loop's probe windows and the
+linear loop gain from the transfer functions (:mod:`fleetwear.analysis.growth_map`).
+
+Where both apply (steady sliding stable, the order not locked) they must agree: the growth
+rate ``−Re G`` per 10,000 km within 10 % or 0.2, whichever is larger, and of the same sign
+wherever either exceeds 0.2 in magnitude.
+
+``.venv/bin/python -m fleetwear.analysis.linear_check`` prints one JSON object over the grid of
+:data:`CHECK_GRID` (minutes of CPU; ``--quick`` takes three cells); ``docs/wear.md`` §10 quotes it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .growth_map import growth_maps
+
+#: 5 speeds [km/h] x 3 diameters [mm] x 3 loads [N] x 3 damping ratios: the check of docs/wear.md §10
+CHECK_GRID = dict(speeds_kmh=(250.0, 280.0, 300.0, 330.0, 350.0), diameters_mm=(920.0, 875.0, 830.0),
+                  loads_n=(60e3, 70e3, 80e3), damping_ratios=(0.09, 0.12, 0.15))
+QUICK_GRID = dict(speeds_kmh=(300.0, 330.0, 350.0), diameters_mm=(875.0,), loads_n=(70e3,), damping_ratios=(0.12,))
+#: the closed loop's probe [µm]: small against the amplitude at which the forced lateral vibration
+#: reaches creep reversal (0.6 µm on the resonant order at 250 km/h, 830 mm, 60 kN, ξ 0.09:
+#: there the map's default 0.1 µm probe is already in the saturating range, docs/wear.md §10)
+CHECK_PROBE_UM = 0.01
+#: the agreement asked of the two derivations (per 10,000 km)
+RELATIVE_TOLERANCE = 0.10
+ABSOLUTE_TOLERANCE = 0.2
+
+
+def agreement(linear, closed, rtol: float = RELATIVE_TOLERANCE, atol: float = ABSOLUTE_TOLERANCE):
+    """Per value: ``(within, same_sign)`` of two growth rates (either may be an array):
+    ``|linear − closed| <= max(atol, rtol |closed|)``, and equal signs wherever either rate is
+    larger than ``atol`` in magnitude (True where both are small)."""
+    lin, cl = np.asarray(linear, dtype=float), np.asarray(closed, dtype=float)
+    within = np.abs(lin - cl) <= np.maximum(atol, rtol * np.abs(cl))
+    big = (np.abs(lin) > atol) | (np.abs(cl) > atol)
+    return within, ~big | (np.sign(lin) == np.sign(cl))
+
+
+def compare(params, speeds_kmh, diameters_mm, loads_n, damping_ratios, n_orders: int = 40, engine=None,
+            probe_um: float = CHECK_PROBE_UM):
+    """Both methods on one grid; returns a pandas frame with a row per (cell, order) where both
+    apply: ``linear``, ``closed_loop`` [per 10,000 km], ``within``, ``same_sign``, and the
+    vertical and lateral parts of the linear rate."""
+    import pandas as pd
+    lin = growth_maps(params, speeds_kmh, diameters_mm, loads_n, damping_ratios, method="linear", n_orders=n_orders)
+    cl = growth_maps(params, speeds_kmh, diameters_mm, loads_n, damping_ratios, method="closed-loop",
+                     n_orders=n_orders, engine=engine, probe_um=probe_um)
+    frames = []
+    for a, b in zip(lin, cl):
+        fa, fb = a.to_frame(), b.to_frame()
+        keep = ~fa["self_excited"].to_numpy() & ~fb["locked"].to_numpy()
+        frames.append(pd.DataFrame({
+            "speed_kmh": fa["speed_kmh"], "diameter_mm": fa["diameter_mm"], "load_kn": fa["load_kn"],
+            "damping_ratio": fa["damping_ratio"], "order": fa["order"], "linear": fa["growth_per_10000km"],
+            "closed_loop": fb["growth_per_10000km"], "vertical": fa["vertical_growth_per_10000km"],
+            "lateral": fa["lateral_growth_per_10000km"]})[keep])
+    df = pd.concat(frames, ignore_index=True)
+    df["within"], df["same_sign"] = agreement(df["linear"].to_numpy(), df["closed_loop"].to_numpy())
+    return df
+
+
+def summary(df, cells_asked: int) -> dict:
+    """The numbers ``docs/wear.md`` §10 quotes from :func:`compare`'s frame."""
+    err = np.abs(df["linear"] - df["closed_loop"])
+    cells = df.groupby(["speed_kmh", "diameter_mm", "load_kn", "damping_ratio"]).ngroups
+    worst = df.loc[err.idxmax()] if len(df) else None
+    return {"cells_asked": cells_asked, "cells_compared": int(cells), "rows": int(len(df)),
+            "within_share": float(df["within"].mean()), "same_sign_share": float(df["same_sign"].mean()),
+            "max_abs_error_per_10000km": float(err.max()), "p99_abs_error_per_10000km": float(err.quantile(0.99)),
+            "worst": None if worst is None else {k: (float(v) if k != "order" else int(v)) for k, v in worst.items()}}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.linear_check", description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="three cells instead of the full grid")
+    ap.add_argument("--csv", help="also write the rows to this CSV file")
+    args = ap.parse_args(argv)
+    from ..presets import load_preset
+    grid = QUICK_GRID if args.quick else CHECK_GRID
+    df = compare(load_preset(), **grid)
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+    cells = int(np.prod([len(v) for v in grid.values()]))
+    json.dump(summary(df, cells), sys.stdout, indent=1)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
