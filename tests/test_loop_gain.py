@@ -78,13 +78,29 @@ def test_linear_method_agrees_with_the_closed_loop_on_stable_cells(calibrated):
     assert (df["linear"] > 0.2).any() and (df["linear"] < -0.2).any()
 
 
+def test_linear_method_agrees_with_the_closed_loop_past_the_hopf_point(calibrated):
+    """About the limit cycle (harmonic balance + Floquet) the two agree on every order that is not
+    paired (a conjugate coupling), and the balance's f1 is the simulated line."""
+    df = linear_check.compare(calibrated, [300.0], [875.0], [80e3], [calibrated.damping_ratio_default], n_orders=40)
+    assert df["self_excited"].all()
+    assert df["line_hz"].iloc[0] == pytest.approx(df["closed_loop_line_hz"].iloc[0], abs=0.05)
+    free = df[~df["paired"]]
+    assert len(free) >= 30 and free["within"].all() and free["same_sign"].all(), free[~free["within"]]
+    order19 = df[df["order"] == 19].iloc[0]                  # f1/f2 = 19.14: the order below grows fast
+    assert order19["linear"] > 2.0 and not order19["paired"]
+
+
 @pytest.mark.slow
-def test_linear_method_agrees_with_the_closed_loop_on_the_full_grid(calibrated):
-    """5 speeds x 3 diameters x 3 loads x 3 damping ratios (docs/wear.md §10), every stable cell."""
-    df = linear_check.compare(calibrated, **linear_check.CHECK_GRID, n_orders=40)
-    s = linear_check.summary(df, 135)
-    assert s["cells_compared"] >= 100
-    assert df["within"].all() and df["same_sign"].all(), df[~(df["within"] & df["same_sign"])]
+@pytest.mark.parametrize("grid", ["stable", "self-excited"])
+def test_linear_method_agrees_with_the_closed_loop_on_the_full_grid(calibrated, grid):
+    """5 speeds x 3 diameters x 3 loads x 3 damping ratios, every stable cell (docs/wear.md §10), and
+    90 self-excited cells, every order not paired."""
+    spec = linear_check.CHECK_GRID if grid == "stable" else linear_check.SELF_EXCITED_GRID
+    df = linear_check.compare(calibrated, **spec, n_orders=40)
+    s = linear_check.summary(df, int(np.prod([len(v) for v in spec.values()])))
+    assert s["cells_compared"] >= (100 if grid == "stable" else 60)
+    free = df[~df["paired"]]
+    assert free["within"].all() and free["same_sign"].all(), free[~(free["within"] & free["same_sign"])]
 
 
 def test_more_damping_and_less_load_slow_the_growth_on_the_stable_side(calibrated):
@@ -104,7 +120,8 @@ def test_more_damping_and_less_load_slow_the_growth_on_the_stable_side(calibrate
 
 def test_growth_map_linear_method_cli_and_axes(calibrated, tmp_path, capsys):
     """`growth-map --method linear` with load and damping axes writes the closed loop's columns
-    (and the parts); self-excited cells are NaN, not a number the linearisation cannot give."""
+    (and the parts); past the Hopf point the rates come from the limit cycle, with its line, its
+    amplitude and Adler's lock range."""
     out = tmp_path / "lin.parquet"
     rc = main(["growth-map", "--method", "linear", "--speeds-kmh", "250,300,340", "--diameters-mm", "920,830",
                "--loads-kn", "60,80", "--damping-ratios", "0.0765,0.15", "--orders", "40",
@@ -116,12 +133,14 @@ def test_growth_map_linear_method_cli_and_axes(calibrated, tmp_path, capsys):
     assert len(df) == 3 * 2 * 2 * 2 * 40 and set(df["method"]) == {"linear"}
     assert set(df["load_kn"]) == {60.0, 80.0} and set(df["damping_ratio"]) == {0.0765, 0.15}
     se = df["self_excited"].to_numpy()
-    assert se.any() and (~se).any()
-    assert df.loc[se, "growth_per_10000km"].isna().all() and df.loc[~se, "growth_per_10000km"].notna().all()
-    np.testing.assert_allclose(df.loc[~se, "vertical_growth_per_10000km"] + df.loc[~se, "lateral_growth_per_10000km"],
-                               df.loc[~se, "growth_per_10000km"], rtol=1e-9, atol=1e-12)
+    assert se.any() and (~se).any() and df["growth_per_10000km"].notna().all()
+    np.testing.assert_allclose(df["vertical_growth_per_10000km"] + df["lateral_growth_per_10000km"],
+                               df["growth_per_10000km"], rtol=1e-9, atol=1e-12)
+    assert df.loc[se, "line_hz"].between(570, 590).all() and df.loc[~se, "line_hz"].isna().all()
+    assert df.loc[se, "limit_cycle_um"].between(0.05, 1.0).all() and (df.loc[~se, "limit_cycle_um"] == 0).all()
+    assert (df.loc[se, "lock_hz_per_um"] > 0).all() and df.loc[~se, "lock_hz_per_um"].isna().all()
     for row in d["fastest"]:
-        assert (row["fastest_order"] is None) == row["self_excited"]
+        assert row["fastest_order"] is not None
     from fleetwear.analysis.growth_map import GrowthMap
     from fleetwear.io.analysis import read_growth_map
     frame, probe = read_growth_map(out)
@@ -139,3 +158,59 @@ def test_growth_maps_keep_the_axes_in_the_order_given(calibrated):
     assert [(m.load_kn, m.damping_ratio) for m in maps] == [(80.0, 0.15), (80.0, 0.12), (60.0, 0.15), (60.0, 0.12)]
     one = growth_map(calibrated, [300.0], [920.0], n_orders=30, load_n=60e3, damping_ratio=0.12, method="linear")
     np.testing.assert_allclose(maps[3].growth_per_10000km[1, 1], one.growth_per_10000km[0, 0], rtol=1e-12)
+
+
+# -- the limit cycle, its Floquet response and Adler's reduction -------------------------------
+
+def test_harmonic_balance_limit_cycle_converges_and_matches_the_simulated_line(calibrated):
+    """f1 and the amplitude settle as harmonics and points double; f1 sits in the paper's band
+    (~580 Hz) with an amplitude near the creep-reversal displacement Vb/ω (docs/wear.md §10)."""
+    from fleetwear.physics import limit_cycle
+    p = calibrated
+    v = 300 / 3.6
+    a = limit_cycle.limit_cycle(p, v, 80e3, p.damping_ratio_default)
+    b = limit_cycle.limit_cycle(p, v, 80e3, p.damping_ratio_default, harmonics=24, points=4096)
+    assert a.residual < 1e-8 and b.residual < 1e-8
+    assert a.frequency_hz == pytest.approx(b.frequency_hz, abs=0.05) and 575 < a.frequency_hz < 585
+    assert a.amplitude_m == pytest.approx(b.amplitude_m, rel=1e-3)
+    vb = v * p.slip_ratio
+    assert 0.5 < a.amplitude_m / (vb / (2 * np.pi * a.frequency_hz)) < 1.5
+    assert limit_cycle.limit_cycle(p, 340 / 3.6, 80e3, 0.15) is None       # steady sliding stable there
+
+
+def test_floquet_response_of_a_vanishing_cycle_is_the_steady_sliding_transfer(calibrated):
+    """Eq. 1 of physics.limit_cycle on a zero-amplitude 'cycle' (steady sliding, any period) is
+    the frequency response of physics.loop_gain: the two formulations are one."""
+    from fleetwear.physics import limit_cycle
+    p = calibrated
+    v, xi = 330 / 3.6, 0.12
+    y0 = stability.steady_sliding(p, v, 80e3)
+    omega = 2 * np.pi * 575.0
+    X = np.array([y0[0], 0.0], dtype=complex)
+    t, x, vel, z, vr, force, g = limit_cycle._cycle_state(p, X, omega, v, 80e3, 512)
+    cycle = limit_cycle.LimitCycle(omega / 2 / np.pi, X, 0.0, t, x, vel, z, vr, force, g, 0.0)
+    w = 2 * np.pi * np.array([300.0, 560.0, 590.0])
+    resp = limit_cycle.wheel_fixed_response(p, cycle, w, xi, v, 80e3)
+    np.testing.assert_allclose(resp, loop_gain.load_response(p, w, v, 80e3, xi).creep_force_n, rtol=1e-6)
+
+
+def test_adler_lock_threshold_follows_the_closed_loop(calibrated):
+    """The lock range from the cycle's phase sensitivity against the order-20 thresholds the
+    closed loop measured (docs/wear.md §4 table, 920 mm; on a 25-point geometric grid, so within
+    one grid step of 1.33x)."""
+    from fleetwear.physics import limit_cycle
+    p = calibrated
+    measured = {1.0: 0.178, 2.0: 0.316, 4.0: 0.750, 8.0: 1.33}
+    for det, th in measured.items():
+        v = np.pi * 0.92 * (580.0 - det) / 20
+        for _ in range(3):                       # aim the speed: f1 moves with it
+            cyc = limit_cycle.limit_cycle(p, v, 80e3, p.damping_ratio_default)
+            v = np.pi * 0.92 * (cyc.frequency_hz - det) / 20
+        cyc = limit_cycle.limit_cycle(p, v, 80e3, p.damping_ratio_default)
+        red = limit_cycle.phase_reduction(p, cyc, p.damping_ratio_default, v, 80e3)
+        threshold = det / limit_cycle.lock_range_hz_per_um(p, red, 20, v, 0.92, 80e3)
+        assert th / 1.4 < threshold < th * 1.4
+        # locked: the wear per revolution is the cycle's own line, ~1e-12 m (docs/wear.md §7's bound)
+        locked = limit_cycle.locked_gain(p, red, 20, v, 0.92, 80e3, det, np.array([0.5, 2.0]) * threshold * 1e-6)
+        assert np.isnan(locked[0]) and np.isfinite(locked[1])
+        assert 0.8e-12 < abs(locked[1]) * 2 * threshold * 1e-6 < 1.3e-12

@@ -7,10 +7,12 @@ estimate.
   of one residue class ``m ≡ j (mod groups)`` at a time, so that each order's own response
   ``G_m = (W_m(probe) − W_m(round)) / δ_m`` is measured with its neighbours ``groups`` orders
   away (:func:`fleetwear.analysis.growth.growth_window`).
-* ``method="linear"``: the same gain composed from the model's transfer functions about steady
-  sliding, with no time stepping (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), split
-  into the vertical path alone and the lateral forced response. It holds where steady sliding
-  is stable; in a self-excited cell (a limit cycle) its rates are NaN.
+* ``method="linear"``: the same gain composed from the model's transfer functions, with no
+  time stepping of the wheel: about steady sliding where it is stable
+  (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), about the limit cycle (harmonic balance
+  and Floquet, :mod:`fleetwear.physics.limit_cycle`) where it is not, with Adler's lock range
+  per µm and the locked line's wear; split into the vertical path alone (lateral perturbation
+  frozen) and what the lateral dynamics add.
 
 The growth rate of order m is ``−Re G_m`` per revolution, reported per 10,000 km; > 0 grows,
 < 0 decays. ``locked`` says whether the probe window's line sat on order m.
@@ -48,15 +50,20 @@ class GrowthMap:
     method: str = "closed-loop"
     self_excited: np.ndarray | None = None          # (speeds, diameters): steady sliding unstable
     vertical_growth_per_10000km: np.ndarray | None = None   # linear: the vertical path alone
-    lateral_growth_per_10000km: np.ndarray | None = None    # linear: the lateral forced response
+    lateral_growth_per_10000km: np.ndarray | None = None    # linear: what the lateral dynamics add
+    lock_hz_per_um: np.ndarray | None = None    # linear, self-excited: Adler's lock half-width per µm of the order
+    limit_cycle_um: np.ndarray | None = None    # (speeds, diameters): amplitude of the lateral limit cycle [µm]
+    locked_wear_um_per_10000km: np.ndarray | None = None    # (speeds, diameters) linear: the locked line's wear
 
     def __post_init__(self):
         shape = self.growth_per_10000km.shape
         if self.self_excited is None:
             self.self_excited = np.isfinite(self.line_hz)
-        for name in ("vertical_growth_per_10000km", "lateral_growth_per_10000km"):
+        for name, sh in (("vertical_growth_per_10000km", shape), ("lateral_growth_per_10000km", shape),
+                         ("lock_hz_per_um", shape), ("limit_cycle_um", shape[:2]),
+                         ("locked_wear_um_per_10000km", shape[:2])):
             if getattr(self, name) is None:
-                setattr(self, name, np.full(shape, np.nan))
+                setattr(self, name, np.full(sh, np.nan))
 
     @classmethod
     def from_frame(cls, df, probe_um: float, load_kn=None, damping_ratio=None) -> "GrowthMap":
@@ -77,8 +84,8 @@ class GrowthMap:
         if len(df) != np.prod(shape):
             raise UserInputError("growth map", f"{len(df)} rows", f"a full speed x diameter x order grid {shape}")
         cols = ["growth_per_10000km", "travel_rad_per_10000km", "locked", "line_hz"]
-        extra = [c for c in ("self_excited", "vertical_growth_per_10000km", "lateral_growth_per_10000km")
-                 if c in df.columns]
+        extra = [c for c in ("self_excited", "vertical_growth_per_10000km", "lateral_growth_per_10000km",
+                             "lock_hz_per_um", "limit_cycle_um", "locked_wear_um_per_10000km") if c in df.columns]
         grid = {c: df[c].to_numpy().reshape(shape) for c in cols + extra}
         first = df.iloc[0]
         return cls(v.astype(float), d.astype(float), m.astype(np.int64), grid["growth_per_10000km"],
@@ -86,7 +93,9 @@ class GrowthMap:
                    float(probe_um), float(first.get("load_kn", np.nan)), float(first.get("damping_ratio", np.nan)),
                    str(first.get("method", "closed-loop")),
                    grid["self_excited"][:, :, 0].astype(bool) if "self_excited" in grid else None,
-                   grid.get("vertical_growth_per_10000km"), grid.get("lateral_growth_per_10000km"))
+                   grid.get("vertical_growth_per_10000km"), grid.get("lateral_growth_per_10000km"),
+                   grid.get("lock_hz_per_um"),
+                   *(grid[c][:, :, 0] if c in grid else None for c in ("limit_cycle_um", "locked_wear_um_per_10000km")))
 
     def to_frame(self):
         import pandas as pd
@@ -105,6 +114,8 @@ class GrowthMap:
             "method": np.full(n, self.method, dtype=object), "self_excited": per_cell(self.self_excited),
             "vertical_growth_per_10000km": self.vertical_growth_per_10000km.ravel(),
             "lateral_growth_per_10000km": self.lateral_growth_per_10000km.ravel(),
+            "lock_hz_per_um": self.lock_hz_per_um.ravel(), "limit_cycle_um": per_cell(self.limit_cycle_um),
+            "locked_wear_um_per_10000km": per_cell(self.locked_wear_um_per_10000km),
         })
 
 
@@ -154,12 +165,15 @@ def growth_maps(params, speeds_kmh, diameters_mm, loads_n=None, damping_ratios=N
     parts = {k: cells.split(v) for k, v in (
         ("growth", -rates["gain"].real * per), ("travel", -rates["gain"].imag * per),
         ("vertical", -rates["vertical"].real * per), ("lateral", -rates["lateral"].real * per),
-        ("locked", rates["locked"]), ("line", rates["line_hz"]), ("unstable", unstable))}
+        ("locked", rates["locked"]), ("line", rates["line_hz"]), ("unstable", unstable),
+        ("lock", rates["lock_hz_per_um"]), ("cycle", rates["limit_cycle_um"]),
+        ("locked_wear", rates["locked_wear_um_per_10000km"]))}
     v, d = cells.axes[:2]
     orders = np.arange(1, n_orders + 1)
     return [GrowthMap(v, d, orders, parts["growth"][i], parts["travel"][i], parts["locked"][i], parts["line"][i],
                       probe_um if method == "closed-loop" else 0.0, ld / 1e3, xi, method, parts["unstable"][i],
-                      parts["vertical"][i], parts["lateral"][i])
+                      parts["vertical"][i], parts["lateral"][i], parts["lock"][i], parts["cycle"][i],
+                      parts["locked_wear"][i])
             for i, (ld, xi) in enumerate(cells.pairs())]
 
 
@@ -173,17 +187,44 @@ def growth_map(params, speeds_kmh, diameters_mm, n_orders: int = MAP_ORDERS, pro
 
 
 def _linear_rates(params, cells: _Cells, n_orders: int, **_) -> dict:
-    """:func:`fleetwear.physics.loop_gain.wear_loop_gain` per cell and order; NaN where steady
-    sliding is unstable (the linearisation about it does not describe a limit cycle)."""
+    """The loop gain per cell and order from the transfer functions: about steady sliding where it
+    is stable (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), about the limit cycle by
+    harmonic balance and Floquet where it is not (:mod:`fleetwear.physics.limit_cycle`), with the
+    lock of Adler's reduction there; NaN where the balance finds no cycle."""
+    from ..physics import limit_cycle
     col = (lambda a: np.asarray(a, dtype=float)[:, None])
-    orders = np.arange(1, n_orders + 1)[None, :]
-    g = loop_gain.wear_loop_gain(params, orders, col(cells.speed_kmh / 3.6), col(cells.diameter_mm / 1e3),
-                                 col(cells.load_n), col(cells.damping_ratio))
-    unstable = stability.growth_rate(params, cells.speed_kmh / 3.6, cells.load_n, cells.damping_ratio)[0] > 0
-    nan = np.where(unstable, np.nan, 0.0)[:, None]
+    orders = np.arange(1, n_orders + 1)
     n = cells.speed_kmh.size
-    return {"gain": g.gain + nan, "vertical": g.vertical + nan, "lateral": g.lateral + nan,
-            "locked": np.zeros((n, n_orders), dtype=bool), "line_hz": np.full(n, np.nan)}
+    speed = cells.speed_kmh / 3.6
+    diam = cells.diameter_mm / 1e3
+    g = loop_gain.wear_loop_gain(params, orders[None, :], col(speed), col(diam), col(cells.load_n),
+                                 col(cells.damping_ratio))
+    out = {"gain": g.gain, "vertical": g.vertical, "lateral": g.lateral,
+           "locked": np.zeros((n, n_orders), dtype=bool), "line_hz": np.full(n, np.nan),
+           "lock_hz_per_um": np.full((n, n_orders), np.nan), "limit_cycle_um": np.zeros(n),
+           "locked_wear_um_per_10000km": np.full(n, np.nan)}
+    unstable = stability.growth_rate(params, speed, cells.load_n, cells.damping_ratio)[0] > 0
+    per = 1e4 * wear.revolutions_per_km(diam)
+    kappa = wear.wear_depth_per_pass(1.0, params.wear_coefficient_kg_per_n_m, params.wear_density_kg_per_m3,
+                                     params.wear_band_width_m)
+    points = {}
+    for i in np.flatnonzero(unstable):          # one cycle per (speed, load, damping): D enters only through mΩ
+        points.setdefault((speed[i], cells.load_n[i], cells.damping_ratio[i]), []).append(i)
+    for (v, load, xi), idx in points.items():
+        cycle = limit_cycle.limit_cycle(params, v, load, xi)
+        for key in ("gain", "vertical", "lateral"):
+            out[key][idx] = np.nan
+        if cycle is None:
+            continue
+        red = limit_cycle.phase_reduction(params, cycle, xi, v, load)
+        for i in idx:
+            sg = limit_cycle.self_excited_loop_gain(params, cycle, orders, v, diam[i], load, xi)
+            out["gain"][i], out["vertical"][i], out["lateral"][i] = sg.gain, sg.vertical, sg.lateral
+            out["lock_hz_per_um"][i] = limit_cycle.lock_range_hz_per_um(params, red, orders, v, diam[i], load)
+            out["locked_wear_um_per_10000km"][i] = kappa * abs(red.wear_harmonic_n) * per[i] * 1e6
+        out["line_hz"][idx] = cycle.frequency_hz
+        out["limit_cycle_um"][idx] = cycle.amplitude_m * 1e6
+    return out
 
 
 def _closed_loop_rates(params, cells: _Cells, n_orders: int, probe_um: float, groups: int,
@@ -225,7 +266,9 @@ def _closed_loop_rates(params, cells: _Cells, n_orders: int, probe_um: float, gr
         rate[:, sel - 1] = (w[j + 1][:, sel] - w[0][:, sel]) / (1e-6 * probe_um * phase[sel - 1])
         locked[:, sel - 1] = _locked_order(lock[j + 1], line[j + 1], f2)[:, None] == sel[None, :]
     nan = np.full((n, n_orders), np.nan, dtype=complex)
-    return {"gain": rate, "vertical": nan, "lateral": nan, "locked": locked, "line_hz": scout.line_hz}
+    return {"gain": rate, "vertical": nan, "lateral": nan, "locked": locked, "line_hz": scout.line_hz,
+            "lock_hz_per_um": nan.real, "limit_cycle_um": scout.amplitude_m * 1e6,
+            "locked_wear_um_per_10000km": np.full(n, np.nan)}
 
 
 def _locked_order(locked, line_hz, f2):

@@ -32,6 +32,15 @@ class WheelRun:
         return self.frequency_hz / self.rotation_hz
 
 
+LINE_BAND = (0.75, 1.25)
+"""Where the limit cycle's line is searched, as fractions of the lateral mode's f_n [-]. The
+cycle's frequency is the mode's, pulled by the friction (harmonic balance: 576-582 Hz over
+200-310 km/h, docs/wear.md §10) or by a lock (a few Hz). Outside lie the forced responses to a
+large polygon's own orders: a pair order a ≈ N/2 at ~290 Hz and its third harmonic 3a ≈ 1.5 N
+at ~860 Hz, which in a wheel with a 10 µm order-11 polygon is stronger than the line itself
+(270 km/h, 920 mm: 210 N at 33 f2 = 857 Hz against 176 N at the locked 22 f2 = 571 Hz)."""
+
+
 def simulate(params, speed_kmh, load_n=None, damping_ratio=None, kd=None, nd=None,
              diameter_m=None, revolutions=40.0, angle_bins=0, perturbation_m=1e-8,
              engine=None, load_profile_n=None) -> WheelRun:
@@ -51,16 +60,17 @@ def simulate(params, speed_kmh, load_n=None, damping_ratio=None, kd=None, nd=Non
     state = EngineState.steady_sliding(params, batch, perturbation_m=perturbation_m)
     res = engine.run(batch, state, duration, record_every=RECORD_EVERY, angle_bins=angle_bins,
                      load_profile_n=load_profile_n)
-    freq = self_excited_line_hz(res, 0.5 * params.natural_frequency_hz)
+    lo, hi = (b * params.natural_frequency_hz for b in LINE_BAND)
+    freq = self_excited_line_hz(res, lo, max_frequency_hz=hi)
     return WheelRun(batch, res, revolutions, res.self_excited(), freq, res.amplitude_m, f2)
 
 
-def self_excited_line_hz(result, min_frequency_hz, last_fraction=0.5):
-    """Frequency [Hz] of the creep-force line above ``min_frequency_hz``, per wheel.
+def self_excited_line_hz(result, min_frequency_hz, last_fraction=0.5, max_frequency_hz=None):
+    """Frequency [Hz] of the creep-force line in ``min_frequency_hz`` .. ``max_frequency_hz``
+    (default 3 ``min_frequency_hz``), per wheel.
 
     Lower lines (the nd·f2 response to eq. 15's dynamic load) are removed by an FFT high-pass
-    before the peak is located and refined (:func:`fleetwear.engine.signal.dominant_frequency`);
-    the search stops at 3 ``min_frequency_hz`` (1.5 f_n), below the line's second harmonic.
+    before the peak is located and refined (:func:`fleetwear.engine.signal.dominant_frequency`).
     """
     from ..engine.signal import dominant_frequency
     f = result.force_n
@@ -69,7 +79,8 @@ def self_excited_line_hz(result, min_frequency_hz, last_fraction=0.5):
     spec = np.fft.rfft(seg - seg.mean(axis=-1, keepdims=True), axis=-1)
     spec[..., np.fft.rfftfreq(seg.shape[-1], 1.0 / fs) < min_frequency_hz] = 0.0
     high = np.fft.irfft(spec, n=seg.shape[-1], axis=-1)
-    return dominant_frequency(high, fs, min_frequency_hz=min_frequency_hz, max_frequency_hz=3.0 * min_frequency_hz)
+    top = 3.0 * min_frequency_hz if max_frequency_hz is None else max_frequency_hz
+    return dominant_frequency(high, fs, min_frequency_hz=min_frequency_hz, max_frequency_hz=top)
 
 
 LINE_METHODS = ("refined", "spectral")
@@ -79,7 +90,7 @@ LINE_METHODS = ("refined", "spectral")
   peak, then a damped-sine least-squares fit per wheel (about 25 ms per wheel and step on
   one core, over 90 % of a run's time);
 * ``"spectral"`` - the FFT peak alone (:func:`fleetwear.engine.signal.spectral_peak_frequency`
-  over the same last half of the window, searched above the same 0.5 f_n): about 40 times
+  over the same last half of the window, searched in the same :data:`LINE_BAND`): about 40 times
   cheaper; on 194 self-excited wheels of a 20-revolution window it differed from
   ``"refined"`` by 0.005 Hz rms (0.07 Hz at most; FFT bin 2.4 Hz).
 """
@@ -109,19 +120,19 @@ def creep_force_line_hz(params, result, self_excited, method: str = "refined",
     check_line_method(method)
     se = np.flatnonzero(np.asarray(self_excited, dtype=bool))
     out = np.full(np.size(self_excited), np.nan)
-    f_min = 0.5 * params.natural_frequency_hz     # the line is searched in 0.5-1.5 f_n: above it
-    fs = 1.0 / (result.dt_s * result.record_every)  # a large polygon can make a harmonic the strongest
+    f_min, f_max = (b * params.natural_frequency_hz for b in LINE_BAND)   # outside: a polygon's forced lines
+    fs = 1.0 / (result.dt_s * result.record_every)
     chunk = int(chunk_wheels or LINE_CHUNK_WHEELS)
     for lo in range(0, se.size, chunk):
         idx = se[lo:lo + chunk]
         f = result.force_n[idx]
         with np.errstate(all="ignore"):
             if method == "refined":
-                out[idx] = self_excited_line_hz(replace(result, force_n=f), f_min)
+                out[idx] = self_excited_line_hz(replace(result, force_n=f), f_min, max_frequency_hz=f_max)
             else:
                 from ..engine.signal import spectral_peak_frequency
                 seg = f[:, int(round(f.shape[-1] * 0.5)):]   # the last half, as self_excited_line_hz
-                out[idx] = spectral_peak_frequency(seg, fs, min_frequency_hz=f_min, max_frequency_hz=3.0 * f_min,
+                out[idx] = spectral_peak_frequency(seg, fs, min_frequency_hz=f_min, max_frequency_hz=f_max,
                                                    pad_factor=2)
     return out
 

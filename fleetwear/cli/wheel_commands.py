@@ -231,8 +231,8 @@ def _args_growth_map(p):
     p.add_argument("--orders", type=int, default=60, help="orders 1..N")
     p.add_argument("--probe-um", type=float, default=0.1, help="closed-loop: probe amplitude per order [µm]")
     p.add_argument("--method", choices=["closed-loop", "linear"], default="closed-loop",
-                   help="closed-loop: probe windows simulated; linear: the loop's transfer functions about "
-                        "steady sliding, in seconds (stable cells only: NaN past the Hopf point)")
+                   help="closed-loop: probe windows simulated; linear: the loop's transfer functions, in seconds "
+                        "(about steady sliding, or about the limit cycle by harmonic balance past the Hopf point)")
     p.add_argument("--loads-kn", help="comma list or FROM:TO:STEP of wheel loads P0 [kN] (default: the preset's)")
     p.add_argument("--damping-ratios", help="comma list or FROM:TO:STEP of damping ratios ξ (default: the preset's)")
     p.add_argument("--out", default="reports/growth_map.parquet", help="output .parquet file")
@@ -280,7 +280,7 @@ def cmd_growth_map(args):
     def line(b):
         where = f"  {b['speed_kmh']:5.0f} km/h, {b['diameter_mm']:.0f} mm, {b['load_kn']:g} kN, ξ {b['damping_ratio']:.4g}: "
         if b["fastest_order"] is None:
-            return where + "self-excited (past the Hopf point): not derived by the linear method"
+            return where + "self-excited, but no limit cycle found by the harmonic balance"
         return where + f"order {b['fastest_order']} grows fastest, {b['growth_per_10000km']:+.2f} per 10,000 km"
     emit(obj, args.json, f"wrote {out}" + (f" and {plot}" if plot else "")
          + (f" (the plot: the first of {len(maps)} maps)" if plot and len(maps) > 1 else "") + "\n"

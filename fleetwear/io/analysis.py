@@ -101,7 +101,10 @@ GROWTH_MAP_SCHEMA = pa.schema(list(GROWTH_MAP_REQUIRED) + [
     _f("method", pa.string()),                   # "closed-loop" (probe windows) or "linear" (transfer functions)
     _f("self_excited", pa.bool_()),              # steady sliding is unstable in the cell (past the Hopf point)
     _f("vertical_growth_per_10000km", pa.float64()),  # linear: the vertical path alone (lateral frozen)
-    _f("lateral_growth_per_10000km", pa.float64()),   # linear: what the lateral forced response adds
+    _f("lateral_growth_per_10000km", pa.float64()),   # linear: what the lateral dynamics add
+    _f("lock_hz_per_um", pa.float64()),          # linear, self-excited: Adler's lock half-width per µm of the order [Hz/µm]
+    _f("limit_cycle_um", pa.float64()),          # amplitude of the lateral limit cycle [µm] (0: none)
+    _f("locked_wear_um_per_10000km", pa.float64()),   # linear, self-excited: the locked line's wear per 10,000 km [µm]
 ])
 
 

@@ -25,9 +25,6 @@ def plot_growth_map(gm, path=None):
         ratio = gm.line_hz[:, j] / f2
         for k, style, lab in ((1.0, "-", "f1/f2"), (2.0, "--", "2 f1/f2"), (0.5, ":", "f1/(2 f2)")):
             ax.plot(gm.speed_kmh, k * ratio, "k" + style, lw=1.2, label=lab)
-        if gm.method == "linear" and gm.self_excited[:, j].any():   # not derived there: say so on the plot
-            se = gm.speed_kmh[gm.self_excited[:, j]]
-            ax.axvspan(se.min() - dv / 2, se.max() + dv / 2, color="0.85", zorder=-1, label="self-excited: not derived")
         lk = np.argwhere(gm.locked[:, j, :])
         if lk.size:
             ax.plot(gm.speed_kmh[lk[:, 0]], gm.orders[lk[:, 1]], "k.", ms=3, label="locked at the probe")
@@ -35,8 +32,11 @@ def plot_growth_map(gm, path=None):
         ax.set_ylim(0.5, gm.orders.max() + 0.5)
         ax.set_xlabel("speed [km/h]")
         ax.set_ylabel("polygon order")
-        how = ("linear loop gain" if gm.method == "linear" else f"closed loop, probe {gm.probe_um:g} µm per order")
-        ax.set_title(f"D = {d:.0f} mm, {gm.load_kn:g} kN, ξ {gm.damping_ratio:.3g}: {how}", fontsize=10)
+        method, load, xi = (getattr(gm, k, v) for k, v in (("method", "closed-loop"), ("load_kn", np.nan),
+                                                            ("damping_ratio", np.nan)))
+        how = "linear loop gain" if method == "linear" else f"closed loop, probe {gm.probe_um:g} µm per order"
+        at = f", {load:g} kN, ξ {xi:.3g}" if np.isfinite(load) and np.isfinite(xi) else ""
+        ax.set_title(f"D = {d:.0f} mm{at}: {how}", fontsize=10)
         ax.legend(loc="upper right", fontsize=8)
     cb = fig.colorbar(mesh, ax=fig.axes, shrink=0.9)
     cb.set_label("growth rate per 10,000 km (e-foldings; < 0 decays)")

@@ -35,6 +35,16 @@ METRICS = (
 )
 """Numeric columns of the comparison table: (column, label, unit, key path in summary.json)."""
 
+POLYGON_LEVEL_NOTE = (
+    "How to read the polygon levels: in the model a polygon grows at 0.3-7 e-foldings per 10,000 km "
+    "(3-30 times the field's) until the lateral vibration it drives reaches creep reversal, and then "
+    "saturates, within 20,000-100,000 km. Levels of wheels that ran longer since their reprofiling "
+    "compare saturated amplitudes: these are larger with more damping and with less load, although "
+    "more damping past the Hopf point, less load and a speed spread all slow the growth, as published "
+    "(Dong & Cao 2024). `fleetwear growth-map --method linear` gives the rates; docs/wear.md section 10 "
+    "has both, measured, with their mechanisms.")
+"""The what-if text the compare page gives beside the polygon levels (``docs/wear.md`` §10)."""
+
 SHOWN = {"share_self_excited": (100.0, "%")}
 """Metrics the page shows scaled (factor, unit): shares in %."""
 
@@ -268,6 +278,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
                  "fleetwear.reporting.metrics). Runs of the same sampled fleet are resampled with "
                  f"the same draws (paired), others independently ({esc(pairs)}). The intervals "
                  "cover the sampling of the fleet, not the model or the extrapolation of wheel lives.</p>")
+    parts.append(f'<p class="muted">{esc(POLYGON_LEVEL_NOTE)}</p>')
     parts.append("<h2>Differences to the baseline</h2>")
     parts.append(_delta_table(table))
     parts.append("<h2>Values</h2>")
