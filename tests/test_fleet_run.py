@@ -162,8 +162,11 @@ def test_outputs_schemas_and_metadata(base, run_a):
     assert set(df["step"]) == set(range(N_STEPS))
     # null (NaN in pandas) exactly where not self-excited (tests/test_other_readers.py: duckdb, polars)
     assert df["frequency_hz"].isna().eq(~df["self_excited"]).all()
-    assert df["dominant_order"].isna().eq(~df["self_excited"]).all()
-    assert df.loc[df["self_excited"], "dominant_order"].between(10, 40).all()
+    lv = np.stack(df["order_levels_db"].to_numpy())[:, 9:40]            # orders 10..40
+    stands = lv.max(axis=1) - np.median(lv, axis=1)                    # the grown-order rule: >= 6 dB
+    clear = np.abs(stands - 6.0) > 0.01                                # float32 levels: not on the edge
+    assert df["dominant_order"].isna()[clear].eq((~df["self_excited"] | (stands < 6.0))[clear]).all()
+    assert df["dominant_order"].dropna().between(10, 40).all() and df["dominant_order"].notna().any()
     assert (df["mean_wear_mm"] > 0).all()
     assert len(df["order_levels_db"].iloc[0]) == 40
     assert (df["status"].astype(str) == "ok").all()

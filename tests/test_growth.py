@@ -214,9 +214,10 @@ def test_evolve_cli_json_and_simulate_agree(capsys):
     assert [h["distance_km"] for h in e["history"]] == [10000.0, 20000.0]
     assert set(e["history"][0]) >= {"distance_km", "dominant_order", "polygon_amplitude_um", "polygon_level_db", "locked"}
     assert e["dominant_order"] == 19 and e["history"][-1]["locked"]
+    assert not e["uniform"] and "next to the line" in e["reason"]
     rc = main(["simulate", "--speed-kmh", "300", "--diameter-mm", "875", "--distance-km", "20000", "--json"])
     s = json.loads(capsys.readouterr().out)
-    assert s["polygon_order"] == e["dominant_order"]
+    assert s["polygon_order"] == e["dominant_order"] and s["reason"] == e["reason"]
     assert s["polygon_amplitude_um"] == pytest.approx(e["polygon_amplitude_um"], rel=1e-12)
 
 

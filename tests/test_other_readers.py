@@ -99,8 +99,9 @@ def test_duckdb_types(db):
 def test_duckdb_nulls_exactly_where_not_self_excited(db):
     assert math.isfinite(one(db, "select max(frequency_hz) from lifecycle"))
     assert one(db, "select count(*) filter (where isnan(frequency_hz)) from lifecycle") == 0
-    for col in ("frequency_hz", "dominant_order"):
-        assert one(db, f"select count(*) from lifecycle where ({col} is null) <> (not self_excited)") == 0, col
+    assert one(db, "select count(*) from lifecycle where (frequency_hz is null) <> (not self_excited)") == 0
+    # dominant_order: null where not self-excited, and also where the wheel is uniform
+    assert one(db, "select count(*) from lifecycle where dominant_order is not null and not self_excited") == 0
     assert one(db, f"select count(*) from lifecycle where status = 'nonfinite' and "
                    f"(frequency_hz is not null or dominant_order is not null)") == 0
     assert one(db, "select min(dominant_order) >= 10 and max(dominant_order) <= 40 from lifecycle")
@@ -182,8 +183,9 @@ def test_polars(run_dir, how):
     assert np.isfinite(lc["frequency_hz"].max())
     not_se = ~lc["self_excited"]
     assert 0 < not_se.sum() < lc.height
-    for col in ("frequency_hz", "dominant_order"):
-        assert (lc[col].is_null() == not_se).all(), col
+    assert (lc["frequency_hz"].is_null() == not_se).all()
+    assert (lc["dominant_order"].is_null() | ~not_se).all()        # null also where the wheel is uniform
+    assert lc["dominant_order"].is_not_null().any()
     assert lc.schema["order_levels_db"] == pl.Array(pl.Float32, 40)
     assert load("profiles").schema["deviation_um"] == pl.Array(pl.Float32, 512)
     w = pl.read_parquet(run_dir / "wheels.parquet")
@@ -197,13 +199,13 @@ def test_pandas_and_the_summary_get_nan_for_the_nulls(run_dir):
     assert lc["frequency_hz"].dtype == np.float64 and lc["dominant_order"].dtype == np.float64
     not_se = ~lc["self_excited"].to_numpy(dtype=bool)
     assert np.array_equal(lc["frequency_hz"].isna().to_numpy(), not_se)
-    assert np.array_equal(lc["dominant_order"].isna().to_numpy(), not_se)
+    assert np.all(lc["dominant_order"].isna().to_numpy()[not_se])           # and where uniform
     r = fleetwear.load_run(run_dir)
     bands = r.summary["dominant_order_by_diameter_band"]
     orders = [int(k) for band in bands.values() for k in band]        # no "nan" key
     assert orders and all(10 <= o <= 40 for o in orders)
     assert sum(c for band in bands.values() for c in band.values()) == \
-        int((~not_se & (lc["status"].astype(str) == "ok").to_numpy()).sum())
+        int((lc["dominant_order"].notna() & (lc["status"].astype(str) == "ok")).to_numpy().sum())
     assert np.isfinite(r.summary["median_frequency_hz"])
 
 

@@ -187,3 +187,25 @@ def test_plots_smoke(tmp_path):
     assert any("N = 20" in t.get_text() for t in fig.axes[0].texts)
     with pytest.raises(UserInputError):  # a Cartesian axes is refused
         plot_polar_profile(Figure().add_subplot(), r)
+
+
+def test_grown_order_reports_uniform_unless_an_order_stands_out():
+    """A dominant order only where it stands GROWN_MARGIN_DB (6 dB, twice the amplitude) above
+    the band's median: a fresh residual (every order at one level) is uniform (docs/wear.md §10)."""
+    from fleetwear.analysis.polygon_growth import initial_roughness, order_reason
+    fresh = initial_roughness(0, np.arange(4), 1.0)
+    order, amp, grown = pg.grown_order(fresh)
+    assert not grown.any() and np.all(order == 0)
+    theta = pg.sample_angles(256)
+    base = 0.1e-6 * np.cos(np.outer(np.arange(10, 41), theta) + np.arange(31)[:, None]).sum(axis=0)
+    for factor, want in ((2.05, True), (1.95, False)):
+        r = base + (factor - 1.0) * 0.1e-6 * np.cos(20 * theta + 10)
+        order, amp, grown = pg.grown_order(r)
+        assert bool(grown) is want and order == (20 if want else 0)
+    assert pg.grown_from_spectrum(pg.order_spectrum(r))[0] == pg.grown_order(r)[0]
+    # the reason of an order, from where it lies against the line
+    assert "second harmonic" in order_reason(39, 19.49, True)
+    assert "next to the line" in order_reason(19, 19.14, True)
+    assert "pair" in order_reason(10, 19.99, True)
+    assert "forced response" in order_reason(17, float("nan"), False)
+    assert order_reason(None, 19.5, True).startswith("uniform")

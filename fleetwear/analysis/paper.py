@@ -152,7 +152,7 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
     hist = evolve(params, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km,
                   growth_model=growth_model,
                   numerics=GrowthNumerics(revolutions=revolutions, aligned_revolutions=aligned_revolutions))
-    order, amp = hist.dominant((10, 40))
+    order, amp, grown = hist.grown((10, 40))
     rows = []
     fig = Figure(figsize=(30, 22))
     FigureCanvasAgg(fig)
@@ -163,7 +163,8 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
         line = float(hist.frequency_hz[-1, i])
         spec = hist.order_amplitude_m[-1, i]
         top = int(np.argmax(spec[1:]) + 1)
-        rows.append({"speed_kmh": v, "diameter_mm": d, "dominant_order": int(order[i]),
+        rows.append({"speed_kmh": v, "diameter_mm": d, "dominant_order": int(order[i]) if grown[i] else None,
+                     "uniform": not bool(grown[i]),
                      "amplitude_um": float(amp[i] * 1e6), "level_db": float(order_level_db(amp[i])),
                      "largest_order": top, "largest_amplitude_um": float(spec[top] * 1e6),
                      "line_hz": line, "f1_over_f2": line / (v / 3.6 / (np.pi * d / 1e3)),
@@ -171,7 +172,8 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
                      "windows": int(hist.windows[:, i].sum())})
         r = hist.profiles.radius_m[i]
         plot_polar_profile(ax, r, diameter_m=d / 1e3, exaggeration=_nice_exaggeration(0.25 * r.mean() / common) if common > 0 else None,
-                           title=f"{v:g} km/h, D = {d:g} mm: N = {order[i]}, {order_level_db(amp[i]):.1f} dB")
+                           title=f"{v:g} km/h, D = {d:g} mm: " + (f"N = {order[i]}" if grown[i] else "uniform")
+                           + f", {order_level_db(amp[i]):.1f} dB")
     for ax in axes.flat[len(cases):]:
         ax.set_visible(False)
     kind = "closed loop" if growth_model == "closed-loop" else "coherent bound (an upper bound)"

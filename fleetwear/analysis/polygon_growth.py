@@ -97,6 +97,26 @@ def initial_roughness(seed: int, wheel_ids, rms_um, n_bins: int = N_BINS,
     return roughness_from_phases(rms, phases.reshape(ids.size, n_orders), n_bins).reshape(ids.size, -1)
 
 
+def order_reason(order, line_over_f2, self_excited: bool) -> str:
+    """Why an order grew, from where it lies against the wheel's line ``f1/f2`` (docs/wear.md §4,
+    §10): next to the line (the limit cycle pulled or locked by the profile), next to its second
+    harmonic (2N + 1 at f1/f2 ≈ N + ½), a pair of the line (a ≈ N/2, 3a ≈ 1.5 N: the conjugate
+    coupling), or, where the wheel is not self-excited, the forced response of the profile's load."""
+    if order is None or order < 1:
+        return "uniform: no order stands out of the roughness"
+    if not self_excited or not np.isfinite(line_over_f2):
+        return (f"order {order}: the forced response to the profile's load (steady sliding is stable: "
+                "the vertical path and the lightly damped lateral mode)")
+    r = float(line_over_f2)
+    for k, what in ((1.0, "next to the line f1/f2 = {r:.2f}: the limit cycle pulled or locked by the profile"),
+                    (2.0, "next to 2 f1/f2 = {k_r:.2f}: the line's second harmonic"),
+                    (0.5, "next to f1/(2 f2) = {k_r:.2f}: a pair (a, N - a) of the line, its conjugate coupling"),
+                    (1.5, "next to 1.5 f1/f2 = {k_r:.2f}: the third harmonic of a pair order")):
+        if abs(order - k * r) < 1.0:
+            return f"order {order}, " + what.format(r=r, k_r=k * r)
+    return f"order {order}: {order / r:.2f} f1/f2, neither next to the line nor to its harmonics"
+
+
 @dataclass
 class GrowthHistory:
     """Polygon growth of a batch of wheels over mileage steps (the state after each step)."""
@@ -113,16 +133,25 @@ class GrowthHistory:
     extra: dict = field(default_factory=dict)
 
     def history(self, wheel: int = 0, band=(10, 40)) -> list[dict]:
-        """Per step: distance, dominant order in ``band``, its amplitude [µm] and level [dB re
-        1 µm], and whether the last window was locked (the ``history`` of ``fleetwear evolve``)."""
+        """Per step: distance, dominant order in ``band`` (None where the wheel is uniform, see
+        :func:`~fleetwear.physics.polygon.grown_order`), its amplitude [µm] and level [dB re 1 µm],
+        and whether the last window was locked (the ``history`` of ``fleetwear evolve``)."""
         rows = []
         for k, d in enumerate(self.distance_km):
-            order, amp = self.dominant(band, step=k)
-            rows.append({"distance_km": float(d), "dominant_order": int(order[wheel]),
+            order, amp, grown = self.grown(band, step=k)
+            rows.append({"distance_km": float(d),
+                         "dominant_order": int(order[wheel]) if grown[wheel] else None,
+                         "uniform": not bool(grown[wheel]),
                          "polygon_amplitude_um": float(amp[wheel] * 1e6),
                          "polygon_level_db": float(polygon.order_level_db(amp[wheel])),
                          "locked": bool(self.locked[k, wheel]), "windows": int(self.windows[k, wheel])})
         return rows
+
+    def grown(self, band=(10, 40), step=-1):
+        """``(order, amplitude [m], grown)`` after ``step``: the largest order in ``band``, 0 where
+        it does not stand :data:`~fleetwear.physics.polygon.GROWN_MARGIN_DB` above the band's
+        median (the wheel is uniform)."""
+        return polygon.grown_from_spectrum(self.order_amplitude_m[step], band)
 
     def dominant(self, band=(10, 40), step=-1):
         """(order, amplitude [m]) of the largest order in ``band`` after ``step``."""

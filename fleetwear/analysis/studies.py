@@ -18,7 +18,7 @@ from .._record import Record
 from ..errors import UserInputError, require_nonnegative, require_positive
 from ..io.field import DIAMETER_RANGE_MM
 from ..io.paths import check_writable
-from ..physics import polygon
+from ..physics import polygon, wheel
 from ..physics import stability as linear
 from ..physics.wheel import KMH
 from ..presets import DEFAULT_PRESET, WheelRailParameters, load_preset
@@ -229,9 +229,11 @@ def simulate(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, load_k
     grown = evolve(params, speed_kmh, diameter_mm=diameter_mm, distance_km=distance_km, step_km=step_km,
                    load_kn=load_kn, damping_ratio=damping_ratio, kd=kd, nd=nd, _keep_profile=True)
     out.update({"distance_km": distance_km, "growth_model": grown["growth_model"],
-                "polygon_order": grown["dominant_order"],
+                "polygon_order": grown["dominant_order"], "uniform": grown["uniform"], "reason": grown["reason"],
                 "polygon_amplitude_um": grown["polygon_amplitude_um"],
                 "polygon_level_db": grown["polygon_level_db"]})
+    if grown["uniform"]:
+        out["note"] = grown["note"]
     if plot_prefix:
         out.update(_simulate_files(plot_prefix, run, params, speed_kmh, distance_km, out,
                                    grown.profile_m, force_spectrum, options or {}))
@@ -252,8 +254,9 @@ def _simulate_files(prefix, run, params, speed_kmh, distance_km, out, profile_m,
     write_histories(f"{prefix}_history.parquet", run, params, options)
     write_spectra(f"{prefix}_spectrum.parquet", f, a, [f"{speed_kmh:g} km/h"], params, options)
     plot_polar_profile_file(profile_m, out["diameter_mm"] / 1e3, f"{prefix}_polar.png",
-                            title=f"{speed_kmh:g} km/h after {distance_km:,.0f} km: order "
-                                  f"{out['polygon_order']}, {out['polygon_level_db']:.1f} dB")
+                            title=f"{speed_kmh:g} km/h after {distance_km:,.0f} km: " + (
+                                "uniform" if out["uniform"] else f"order {out['polygon_order']}")
+                            + f", {out['polygon_level_db']:.1f} dB")
     return {"plots": [f"{prefix}_time.png", f"{prefix}_spectrum.png", f"{prefix}_polar.png"],
             "data": [f"{prefix}_history.parquet", f"{prefix}_spectrum.parquet"]}
 
@@ -288,16 +291,23 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
                 damping_ratio=xi, kd=kd, nd=nd, growth_model=growth_model or DEFAULT_GROWTH_MODEL,
                 numerics=GrowthNumerics(**numerics), origin_rad=np.radians(theta0_deg), seed=int(seed),
                 roughness_um=rough, feedback=feedback)
-    order, amp = hist.dominant(DOMINANT_BAND)
+    order, amp, grown = hist.grown(DOMINANT_BAND)
     spectrum = hist.order_amplitude_m[-1, 0]
     top = np.argsort(spectrum[1:])[::-1][:5] + 1
     out = {"preset": params.name, "growth_model": hist.growth_model, "wear_law": params.wear_law,
            "speed_kmh": speed_kmh,
            "diameter_mm": float(hist.diameter_m[0, 0] * 1e3 if d_m is None else d_m * 1e3),
-           "distance_km": distance_km, "dominant_order": int(order[0]),
+           "distance_km": distance_km, "dominant_order": int(order[0]) if grown[0] else None,
+           "uniform": not bool(grown[0]),
            "polygon_amplitude_um": float(amp[0] * 1e6), "polygon_level_db": float(polygon.order_level_db(amp[0])),
            "largest_orders": [{"order": int(m), "amplitude_um": float(spectrum[m] * 1e6)} for m in top],
            "windows": int(hist.windows.sum()), "history": hist.history(0)}
+    if not grown[0]:
+        out["note"] = (f"uniform: no order of {DOMINANT_BAND[0]}-{DOMINANT_BAND[1]} stands "
+                       f"{polygon.GROWN_MARGIN_DB:g} dB above the band's median level")
+    from .polygon_growth import order_reason
+    f2 = wheel.rotation_frequency(speed_kmh / 3.6, hist.diameter_m[-1, 0])
+    out["reason"] = order_reason(out["dominant_order"], hist.frequency_hz[-1, 0] / f2, bool(hist.self_excited[-1, 0]))
     if hist.growth_model == "coherent-bound":
         out["note"] = "an upper bound: every revolution's wear taken to land in antiphase with the profile"
     if not _keep_profile:
@@ -325,14 +335,15 @@ def validate(preset=DEFAULT_PRESET, field=None, *, revolutions=20.0, distance_km
     hist = grow(params, cases["speed_kmh"].to_numpy(float), diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
                 distance_km=dist, step_km=min(dist, 10000.0), growth_model=growth_model or DEFAULT_GROWTH_MODEL,
                 numerics=GrowthNumerics(revolutions=revs))
-    order, _ = hist.dominant(DOMINANT_BAND)
+    order, _, grown = hist.grown(DOMINANT_BAND)
     rows = []
     for i, c in enumerate(cases.itertuples(index=False)):
         f = float(hist.frequency_hz[-1, i])
-        ok = bool(c.order_low <= order[i] <= c.order_high)
+        ok = bool(grown[i] and c.order_low <= order[i] <= c.order_high)
         if np.isfinite(c.frequency_hz):
             ok = ok and abs(f / c.frequency_hz - 1) <= FIELD_FREQUENCY_TOLERANCE
-        rows.append({"case": c.case, "predicted_order": int(order[i]), "predicted_frequency_hz": f,
+        rows.append({"case": c.case, "predicted_order": int(order[i]) if grown[i] else None,
+                     "predicted_frequency_hz": f,
                      "order_low": int(c.order_low), "order_high": int(c.order_high),
                      "measured_frequency_hz": None if not np.isfinite(c.frequency_hz) else float(c.frequency_hz),
                      "self_excited": bool(hist.self_excited[-1, i]), "ok": ok})

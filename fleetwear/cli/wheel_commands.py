@@ -63,7 +63,10 @@ def cmd_simulate(args):
                      options=options_record(args))
     text = (f"{r.preset} at {r.speed_kmh:g} km/h: " + ("SELF-EXCITED" if r.self_excited else "stable")
             + f", amplitude {r.amplitude_m*1e6:.4g} µm, creep-force line {r.frequency_hz:.2f} Hz,"
-            f" rotation {r.rotation_hz:.3f} Hz, f1/f2 = {r.frequency_over_rotation:.3f}")
+            f" rotation {r.rotation_hz:.3f} Hz, f1/f2 = {r.frequency_over_rotation:.3f}"
+            f"; after {r.distance_km:,.0f} km: "
+            + ("uniform" if r.uniform else f"order {r.polygon_order}, {r.polygon_amplitude_um:.3g} µm")
+            + f" ({r.polygon_level_db:.1f} dB); {r.reason}")
     emit(r, args.json, text)
 
 
@@ -90,9 +93,10 @@ def cmd_evolve(args):
                    theta0_deg=args.theta0_deg, roughness_um=args.roughness_um, seed=args.seed,
                    feedback=not args.no_feedback)
     text = "\n".join([f"{r.preset} ({r.growth_model}, wear law {r.wear_law}) at {r.speed_kmh:g} km/h:"]
-                     + [f"  {h['distance_km']:9,.0f} km: order {h['dominant_order']:2d}, "
-                        f"{h['polygon_amplitude_um']:7.3f} µm ({h['polygon_level_db']:6.1f} dB)"
-                        f"{'  locked' if h['locked'] else ''}" for h in r.history])
+                     + [f"  {h['distance_km']:9,.0f} km: "
+                        + ("uniform,  " if h["uniform"] else f"order {h['dominant_order']:2d}, ")
+                        + f"{h['polygon_amplitude_um']:7.3f} µm ({h['polygon_level_db']:6.1f} dB)"
+                        f"{'  locked' if h['locked'] else ''}" for h in r.history] + [f"  {r.reason}"])
     emit(r, args.json, text)
 
 

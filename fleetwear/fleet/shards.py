@@ -105,7 +105,8 @@ def _read_committed(run_dir: Path, shard: int, before_step: int) -> dict[str, li
 def _as_written_now(name: str, table):
     """A committed lifecycle part in today's schema: a part of a run interrupted before
     ``frequency_hz`` and ``dominant_order`` became nullable (NaN, and an order where nothing
-    vibrated) gets nulls where not self-excited, so a resumed shard's rows are one table."""
+    vibrated) gets nulls where not self-excited (and where its order is 0, uniform), so a
+    resumed shard's rows are one table."""
     if name != "lifecycle" or table.schema.field("frequency_hz").nullable:
         return table
     import pyarrow as pa
@@ -113,7 +114,8 @@ def _as_written_now(name: str, table):
 
     from ..io.parquet import LIFECYCLE_SCHEMA, to_table
     cols = {c: table[c] for c in LIFECYCLE_SCHEMA.names if c in table.column_names}
-    cols["dominant_order"] = pc.if_else(table["self_excited"], table["dominant_order"].cast(pa.int16()),
+    order = table["dominant_order"].cast(pa.int16())
+    cols["dominant_order"] = pc.if_else(pc.and_(table["self_excited"], pc.greater(order, 0)), order,
                                         pa.scalar(None, pa.int16()))
     return to_table(cols, LIFECYCLE_SCHEMA)          # NaN f1 -> null; missing columns defaulted
 

@@ -42,8 +42,8 @@ The wheel's state at the **end** of the step, after maintenance: ``diameter_mm``
 distances, ``dominant_order``, ``polygon_amplitude_um``, ``polygon_level_db`` and
 ``order_levels_db`` describe the profile the wheel leaves the step with (after a
 reprofile: the residual; after a replacement: the new wheel); ``dominant_order`` is given
-only where the wheel is self-excited (null elsewhere, like ``frequency_hz``:
-:mod:`fleetwear.io.schema`, *Nulls*). ``speed_kmh``,
+only where the wheel is self-excited and not uniform (null elsewhere: :mod:`fleetwear.io.schema`,
+*Nulls*). ``speed_kmh``,
 ``self_excited``, ``frequency_hz`` and ``mean_wear_mm`` describe the step's window. The
 level that triggered a reprofile is in the events table (``polygon_level_db``: the
 dominant order's level before the cut). ``distance_km`` counts from the start of the run

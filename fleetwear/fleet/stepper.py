@@ -186,7 +186,7 @@ class ShardSimulator:
         distance, since, bad = state.distance_km, state.since_reprofile_km, state.nonfinite
         spectrum = polygon.order_spectrum(profiles.deviation_m)
         levels = polygon.order_level_db(spectrum[:, 1:n_orders + 1])
-        dom_before, amp_before = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND)
+        dom_before, amp_before, _ = polygon.grown_order(profiles.deviation_m, band=DOMINANT_BAND)
         plan = plan_maintenance(config, profiles.diameter_m, profiles.deviation_m, levels, since)
         plan.event[bad] = EventCode.NONE
         hit = np.flatnonzero(plan.maintained)
@@ -207,12 +207,13 @@ class ShardSimulator:
         since[hit] = 0.0
         distance[hit[plan.event[hit] == EventCode.REPLACE]] = 0.0
         levels[hit] = polygon.order_level_db(polygon.order_spectrum(residual)[:, 1:n_orders + 1])
-        dom, amp = polygon.dominant_order(profiles.deviation_m, band=DOMINANT_BAND)
+        dom, amp, _ = polygon.grown_order(profiles.deviation_m, band=DOMINANT_BAND)
         return plan, events, levels, dom, amp
 
     def rows(self, state: ShardState, step: int, adv: _Advanced, plan, events, levels, dom, amp) -> StepRows:
         """The step's rows: the wheel's state at the end of the step, after maintenance
-        (``frequency_hz`` and ``dominant_order`` masked, i.e. null, where not self-excited)."""
+        (``frequency_hz`` and ``dominant_order`` masked, i.e. null, where not self-excited;
+        ``dominant_order`` also where the wheel is uniform, :func:`~fleetwear.physics.polygon.grown_order`)."""
         n, kept, bad, out = self.wheel_id.size, self.kept, state.nonfinite, adv.out
         if self.n_orders < N_ORDER_LEVELS:
             levels = np.pad(levels, ((0, 0), (0, N_ORDER_LEVELS - self.n_orders)),
@@ -227,7 +228,8 @@ class ShardSimulator:
             wear_m[bad], levels[bad] = nan, nan
             deviation_um[bad[kept]] = nan
         se = out.self_excited & ~bad
-        # f1 and the driven order exist only where the wheel vibrates: null elsewhere (nonfinite included)
+        # f1 exists only where the wheel vibrates, the driven order only there and where an order has
+        # grown out of the roughness (polygon.grown_order: 0 = uniform): null elsewhere (nonfinite included)
         not_se = ~se
         steps = np.full(n, step, dtype=np.int32)
         distance = state.distance_km
@@ -238,7 +240,7 @@ class ShardSimulator:
             "load_kn": self.sample.load_n / 1e3, "damping_ratio": self.sample.damping_ratio,
             "self_excited": se,
             "frequency_hz": np.ma.masked_array(np.asarray(out.line_hz, dtype=float), mask=not_se),
-            "dominant_order": np.ma.masked_array(np.asarray(dom, dtype=np.int16), mask=not_se),
+            "dominant_order": np.ma.masked_array(np.asarray(dom, dtype=np.int16), mask=not_se | (dom == 0)),
             "polygon_amplitude_um": amp_um,
             "polygon_level_db": level_db,
             "mean_wear_mm": 1e3 * wear_m, "event": plan.event, "order_levels_db": levels,

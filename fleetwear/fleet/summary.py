@@ -17,6 +17,9 @@
 * ``field_check`` – see *Field check* below.
 * ``polygon_level_db`` – mean, median and 95th percentile of ``polygon_level_db`` over
   all lifecycle rows (wheel-steps) [dB re 1 µm].
+* ``top_decile_orders`` – the rows whose ``polygon_level_db`` is at or above the 90th
+  percentile (``threshold_db``, ``rows``): the share of each ``dominant_order`` among them
+  (``"none"``: not self-excited, or uniform), which orders the worst polygons are.
 * ``median_frequency_hz`` – median ``frequency_hz`` of the self-excited rows (None if none).
 * ``nonfinite_wheels`` – wheel positions whose state went NaN or infinite (a ``status`` of
   ``nonfinite`` in some row). All their rows and events are left out of every other
@@ -35,30 +38,15 @@ every case passes.
 
 Wheel life
 ----------
-A wheel position (``wheel_id``) holds a sequence of physical wheels: the one present at
-the start of the run, then one more after each replacement (a ``replace`` event; the
-lifecycle row of the replacement step shows the new wheel). Positions along the run are
-measured as ``x = (step + 1) × run.step_km`` (the end of the step).
-
-* A wheel installed **and** replaced within the run: life = ``x(replacement) −
-  x(installation)`` (fully observed).
-* Where an end is outside the run it is extrapolated at the position's **mean diameter
-  loss rate** ``r`` [mm/km]: the sum of the diameter decreases between consecutive steps
-  of the position (wear and reprofiling cuts; the jump at a replacement left out) over the
-  km of those steps. A position whose rate is not > 0 (e.g. a single step) uses the
-  fleet's pooled rate.
-
-  - the wheel present at the start was installed new (``fleet.new_diameter_mm``) at
-    ``x(first row) − (new − D(first row)) / r``;
-  - a wheel not replaced by the end reaches ``fleet.scrap_diameter_mm`` at
-    ``x(last row) + (D(last row) − scrap) / r``.
-
-The mean is over all physical wheels seen. Years: each wheel's life km / (365 × the
-daily km of its position). The daily km is, in this order of preference, a ``daily_km``
-column of the lifecycle table, the ``daily_km`` argument (a fleet run passes the sampled
-fleet's, :attr:`fleetwear.fleet.FleetResult.fleet`, also in ``wheels.parquet``), or
-``E[operation.daily_km]`` (a run directory from before ``wheels.parquet``).
-``life_estimate`` in the summary says how many lives were fully observed.
+A wheel position holds the wheel present at the start, then one more after each ``replace``
+event, at ``x = (step + 1) × run.step_km``. A life both of whose ends lie in the run is
+observed; an end outside it is extrapolated at the position's mean diameter loss rate r
+[mm/km] (the diameter decreases between consecutive steps over their km, a replacement's
+jump left out; the fleet's pooled rate where r is not > 0): installed new at
+``x(first) − (new − D(first)) / r``, scrapped at ``x(last) + (D(last) − scrap) / r``. The
+mean is over all wheels seen; years use each position's daily km (a ``daily_km`` column,
+the ``daily_km`` argument, or ``E[operation.daily_km]``, in that order). ``life_estimate``
+says how many lives were fully observed.
 """
 from __future__ import annotations
 
@@ -149,7 +137,7 @@ def field_check(lifecycle_df: pd.DataFrame, field_cases_df: pd.DataFrame | None,
     for i, case in field_cases_df.reset_index(drop=True).iterrows():
         v, d = float(case["speed_kmh"]), float(case["diameter_mm"])
         lo, hi = int(case["order_low"]), int(case["order_high"])
-        sel = (np.abs(speed - v) <= speed_tol_kmh) & (np.abs(diam - d) <= diameter_tol_mm) & np.isfinite(order)
+        sel = (np.abs(speed - v) <= speed_tol_kmh) & (np.abs(diam - d) <= diameter_tol_mm) & (order >= 1)
         m = modal_order(order[sel])
         out["cases"].append({
             "case": str(case["case"]) if "case" in case else f"case {i + 1}",
@@ -254,6 +242,21 @@ def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
     return lives, basis
 
 
+def _top_decile_orders(lc) -> dict:
+    """``top_decile_orders`` of the module docstring."""
+    level = lc["polygon_level_db"].to_numpy(dtype=float) if len(lc) else np.zeros(0)
+    ok = np.isfinite(level)
+    if not ok.any():
+        return {"threshold_db": None, "rows": 0, "share_by_order": {}}
+    threshold = float(np.percentile(level[ok], 90))
+    sel = ok & (level >= threshold)
+    order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[sel]
+    keys = np.where(np.isfinite(order), np.nan_to_num(order).astype(np.int64).astype(str), "none")
+    share = pd.Series(keys).value_counts(normalize=True)         # largest share first
+    return {"threshold_db": _num(threshold), "rows": int(sel.sum()),
+            "share_by_order": {str(k): _num(v) for k, v in share.items()}}
+
+
 def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
               field_cases_df: pd.DataFrame | None = None, *, wall_time_s: float | None = None,
               daily_km=None) -> dict:
@@ -279,7 +282,7 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     Missing values (no self-excited row, no wheel life) are None, never NaN, so the dict
     goes through :func:`json.dumps` as strict JSON. See the module docstring for every entry.
     """
-    lc, ev, n_nonfinite = _without_nonfinite(lifecycle_df, events_df)
+    lc, ev, n_nonfinite = without_nonfinite_wheels(lifecycle_df, events_df)
     events_df = ev
     ev = ev if ev is not None else pd.DataFrame({"event": pd.Series([], dtype=str)})
     n_wheels = int(lc["wheel_id"].nunique()) if len(lc) else int(config.fleet.wheels)
@@ -294,8 +297,9 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     by_band = {lab: {} for lab in labels}
     if se.any():
         diam = lc["diameter_mm"].to_numpy(dtype=float)[se]
-        order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[se]   # null: not self-excited
-        diam, order = diam[np.isfinite(order)], order[np.isfinite(order)].astype(np.int64)
+        order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[se]   # null: not self-excited, uniform
+        given = np.isfinite(order) & (order >= 1)                # 0: uniform in an older file
+        diam, order = diam[given], order[given].astype(np.int64)
         band = np.clip(np.searchsorted(edges, diam, side="right") - 1, 0, len(labels) - 1)
         counts = pd.Series(1, index=pd.MultiIndex.from_arrays([band, order])).groupby(level=[0, 1]).sum()
         for (b, o), c in counts.items():
@@ -336,6 +340,7 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         "dominant_order_by_diameter_band": by_band,
         "field_check": field_check(lc, field_cases_df),
         "polygon_level_db": levels,
+        "top_decile_orders": _top_decile_orders(lc),
         "wall_time_s": _num(wall_time_s),
         "median_frequency_hz": _num(np.median(freq)) if freq.size else None,
         "events": {"reprofile": n_reprofile, "replace": n_replace},
@@ -344,8 +349,9 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
     }
 
 
-def _without_nonfinite(lifecycle_df, events_df):
-    """The tables without the wheels flagged ``nonfinite`` in some row, and their count."""
+def without_nonfinite_wheels(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None):
+    """The tables less the wheels :func:`summarise` leaves out (flagged ``nonfinite`` in some
+    row), and their count."""
     if "status" not in lifecycle_df.columns or not len(lifecycle_df):
         return lifecycle_df, events_df, 0
     bad = _is(lifecycle_df["status"], "nonfinite")
@@ -388,8 +394,3 @@ def _json_safe(obj):
     if isinstance(obj, (float, int, np.number, np.bool_)) and not isinstance(obj, bool):
         return _num(obj)
     return obj
-
-
-def without_nonfinite_wheels(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None):
-    """The tables less the wheels :func:`summarise` leaves out (``nonfinite``), and their count."""
-    return _without_nonfinite(lifecycle_df, events_df)

@@ -31,7 +31,8 @@ null; :func:`fleetwear.io.schema.column_descriptions`) and whatever else the cal
 Read it back with :func:`read_metadata`.
 
 Nulls: only ``frequency_hz`` and ``dominant_order`` of the lifecycle table are nullable,
-null exactly where ``self_excited`` is false (:mod:`fleetwear.io.schema`, *Nulls*).
+null where ``self_excited`` is false, ``dominant_order`` also where the wheel is uniform
+(:mod:`fleetwear.io.schema`, *Nulls*).
 :func:`to_table` writes a NaN given for a nullable column as null (no NaN in those
 columns of a file); a null in any other column is an error.
 
@@ -42,7 +43,7 @@ lifecycle: ``wheel_id`` int32, ``step`` int32 (0-based mileage step), ``distance
 ``distance_since_reprofile_km``, ``diameter_mm``, ``speed_kmh``, ``load_kn`` (kN; the
 config's ``fleet.load_n`` is in N), ``damping_ratio`` float64, ``self_excited`` bool,
 ``frequency_hz`` float64 (null when not self-excited), ``dominant_order`` int16 (null when
-not self-excited), ``polygon_amplitude_um``, ``polygon_level_db``, ``mean_wear_mm`` (mean
+not self-excited or uniform), ``polygon_amplitude_um``, ``polygon_level_db``, ``mean_wear_mm`` (mean
 radial wear in the step) float64, ``event`` dictionary (:data:`EVENT_VALUES`),
 ``order_levels_db`` fixed-size list<float32>[40] (element i is the level of order i + 1),
 ``status`` dictionary (:data:`STATUS_VALUES`: ``ok``, or ``nonfinite`` for a wheel whose

@@ -16,16 +16,18 @@ two cannot drift apart).
 
 Nulls
 -----
-Two columns are nullable, both of the lifecycle table, both null exactly where
-``self_excited`` is false (a wheel-step whose last window did not vibrate, and every row
-of a ``nonfinite`` wheel, which is never self-excited):
+Two columns are nullable, both of the lifecycle table, both null where ``self_excited`` is
+false (a wheel-step whose last window did not vibrate, and every row of a ``nonfinite``
+wheel, which is never self-excited), ``dominant_order`` also where the wheel is uniform:
 
 * ``frequency_hz`` – the creep-force line f1 exists only for a self-excited wheel. A NaN
   handed to a nullable float column is written as null, so no file holds a NaN there
   (SQL ``max()`` in duckdb would return NaN otherwise); pandas reads the nulls back as NaN.
 * ``dominant_order`` – the profile's largest order in 10-40, given only where the wheel
-  vibrates: the order the self-excited vibration wears in, the one the field check and the
-  report's order maps use (they take the self-excited rows). Where nothing vibrates,
+  vibrates and that order stands :data:`~fleetwear.physics.polygon.GROWN_MARGIN_DB` (6 dB)
+  above the median level of the band (:func:`~fleetwear.physics.polygon.grown_order`;
+  otherwise the wheel is uniform): the order the self-excited vibration wears in, the one the
+  field check and the report's order maps use. Where it is null,
   ``polygon_amplitude_um`` still gives the largest amplitude in 10-40. pandas reads the
   int16 column with nulls as float64 (NaN), polars and duckdb as a nullable integer.
 
@@ -122,7 +124,7 @@ LIFECYCLE_SCHEMA = pa.schema([
     _f("damping_ratio", pa.float64()),
     _f("self_excited", pa.bool_()),
     _null("frequency_hz", pa.float64()),       # null: not self-excited
-    _null("dominant_order", pa.int16()),       # null: not self-excited
+    _null("dominant_order", pa.int16()),       # null: not self-excited, or uniform
     _f("polygon_amplitude_um", pa.float64()),
     _f("polygon_level_db", pa.float64()),
     _f("mean_wear_mm", pa.float64()),
@@ -234,7 +236,9 @@ _LIFECYCLE = {
     "windows": ("-", "dynamics windows the step took"),
 }
 _NULL_NOT_SE = "null where self_excited is false (every row of a nonfinite wheel included)"
-_NULLS = {"frequency_hz": _NULL_NOT_SE, "dominant_order": _NULL_NOT_SE}
+_NULLS = {"frequency_hz": _NULL_NOT_SE,
+          "dominant_order": _NULL_NOT_SE + ", and where the wheel is uniform (no order of 10..40 stands "
+                            "6 dB above the band's median level)"}
 _EVENTS = {
     **_SHARED,
     "step": ("", "0-based mileage step at whose end the wheel was maintained"),

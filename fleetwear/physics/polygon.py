@@ -166,6 +166,34 @@ def dominant_order(radius_m, band=(10, 40)):
     return order[()], a[()]
 
 
+GROWN_MARGIN_DB = 6.0
+"""A dominant order is a polygon only where it stands this far above the median level of the
+orders of its band [dB] (twice the median amplitude); otherwise the wheel is reported uniform.
+A fresh residual roughness has every order at one level (ratio 1), and a roughness that grows
+over the whole band, as the quasi-static path grows it at 27-36 km/h (the paper's "uniform
+wear"), keeps its orders within a few dB of each other (``docs/wear.md`` §10)."""
+
+
+def grown_order(radius_m, band=(10, 40), margin_db=GROWN_MARGIN_DB):
+    """:func:`dominant_order`, with order **0** (uniform: no polygon) where the dominant
+    amplitude is less than ``margin_db`` (:data:`GROWN_MARGIN_DB`) above the median amplitude of
+    the orders in ``band``. Returns ``(order, amplitude_m, grown)``, each of shape (...)."""
+    return grown_from_spectrum(order_spectrum(radius_m), band, margin_db)
+
+
+def grown_from_spectrum(amplitude_m, band=(10, 40), margin_db=GROWN_MARGIN_DB):
+    """:func:`grown_order` of an order spectrum ``amplitude_m`` (..., K/2 + 1) [m] (of
+    :func:`order_spectrum`)."""
+    spec = np.asarray(amplitude_m, dtype=float)
+    lo, hi = (int(b) for b in band)
+    hi = min(hi, spec.shape[-1] - 1)
+    sub = spec[..., lo:hi + 1]
+    idx = np.argmax(sub, axis=-1)
+    amp = np.take_along_axis(sub, idx[..., None], axis=-1)[..., 0]
+    grown = amp >= np.median(sub, axis=-1) * 10.0 ** (margin_db / 20.0)
+    return np.where(grown, idx + lo, 0)[()], amp[()], grown[()]
+
+
 def out_of_roundness(radius_m):
     """Peak-to-peak out-of-roundness, ``max(r − r̄) − min(r − r̄)`` [m], shape (...).
 

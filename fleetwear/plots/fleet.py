@@ -35,7 +35,8 @@ def excited_order(frequency_hz, diameter_mm, speed_kmh):
 
 
 def _self_excited(lifecycle_df):
-    se = lifecycle_df["self_excited"].to_numpy(dtype=bool)
+    """The self-excited rows that have a dominant order (null where the wheel is uniform)."""
+    se = lifecycle_df["self_excited"].to_numpy(dtype=bool) & lifecycle_df["dominant_order"].notna().to_numpy()
     return lifecycle_df.loc[se]
 
 
