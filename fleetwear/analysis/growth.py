@@ -9,7 +9,10 @@ Two growth models (``growth_model``):
   angle: a line that drifts against the wheel averages out, as it does over a mileage
   step). Each order is then marched with its complex gain ``G_m = W_m / r_m``,
   ``r_m ← r_m e^(−G_m n) − S_m (1 − e^(−G_m n))/G_m`` over n revolutions (exact for a
-  linear loop; ``S_m`` is the part of the wear that does not scale with the profile).
+  linear loop; ``S_m`` is the part of the wear that does not scale with the profile). On a
+  locked wheel the wear is R-linear, ``W = G r + H conj(r_{N−m}) + S``: the pairs (m, N − m)
+  and the lock itself are marched together (:mod:`fleetwear.analysis.conjugate`). Each
+  substep is corrected by the next window to the trapezoidal rule.
   An order grows where the wear lands in antiphase with it (Re G < 0), decays where it
   lands in phase. Nothing else sets the phase: the window starts at the wheel's own angle.
 * ``"coherent-bound"``: the upper bound on growth if every revolution's wear landed in
@@ -30,7 +33,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..engine.batch import WheelBatch
-from ..physics import wear
+from ..physics import wear, wheel
+from . import conjugate
 from .wear_window import (DEFAULT_GROWTH_MODEL, DURATION_GRID_BASE_S, FORCE_BINS, GROWTH_MODELS,  # noqa: F401
                           LOCK_TOLERANCE_HZ, MAX_MARCHED_ORDER, GrowthNumerics, GrowthWindow, WheelDynamics,
                           check_growth_model, from_coefficients, growth_window, hann_leakage, order_coefficients,
@@ -68,14 +72,13 @@ def closed_loop_update(r, g, s, n):
     return r * decay - s * lag
 
 
-def allowed_revolutions(r, g, s, numerics: GrowthNumerics) -> np.ndarray:
+def allowed_revolutions(r, grow, s, numerics: GrowthNumerics) -> np.ndarray:
     """Largest substep [rev] per wheel for which no order grows more than the numerics allow:
     a factor ``max_growth_factor``, or up to ``relevance_m`` for an order still below it, from
-    its own gain (Re G < 0) or from the rest S where the order does not decay (Re G <= 0).
-    A decaying order relaxes towards ``−S/G`` stably for any substep."""
+    its growth rate ``grow`` [1/rev] (−Re G, or its pair's, :func:`conjugate.growth_rates`) or
+    from the rest S where the order does not decay. A decaying order relaxes stably for any substep."""
     amp = np.abs(r)
     room = np.maximum((numerics.max_growth_factor - 1.0) * amp, numerics.relevance_m)
-    grow = -g.real
     with np.errstate(divide="ignore", invalid="ignore"):
         by_gain = np.where(grow > 0, np.log1p(room / np.maximum(amp, 1e-300)) / grow, np.inf)
         by_rest = np.where(grow >= 0, room / np.abs(s), np.inf)
@@ -86,24 +89,30 @@ def allowed_revolutions(r, g, s, numerics: GrowthNumerics) -> np.ndarray:
 MAX_SUBSTEP_GROWTH = 4.0
 
 
-def safe_revolutions(g, numerics: GrowthNumerics) -> np.ndarray:
-    """Largest substep [rev] in which no order grows by more than :data:`MAX_SUBSTEP_GROWTH`."""
-    grow = (-g.real).max(axis=1)
+def safe_revolutions(grow, numerics: GrowthNumerics) -> np.ndarray:
+    """Largest substep [rev] in which no order grows by more than :data:`MAX_SUBSTEP_GROWTH`
+    (``grow`` [1/rev] per order, as for :func:`allowed_revolutions`)."""
+    grow = grow.max(axis=1)
     with np.errstate(divide="ignore"):
         return np.where(grow > 0, np.log(MAX_SUBSTEP_GROWTH) / grow, np.inf)
 
 
-def substep_error(r, w, g_prev, s_prev, n_prev, numerics: GrowthNumerics) -> np.ndarray:
+def substep_error(r, d, n_prev, numerics: GrowthNumerics) -> np.ndarray:
     """Scaled local error of the last substep per wheel [-]: it took the wear per revolution
-    as ``G r + S`` with the last window's G, S; the window at its end measures w. The rate
-    then changed by ``d = w − (G r + S)`` over ``n_prev`` revolutions, an error of about
-    ``n_prev |d| / 2`` in r (the trapezoidal rule against the one-sided one), scaled by
-    ``atol_m + rtol |r| + largest_tol max|r|`` and maximised over the orders."""
-    d = w - (g_prev * r + s_prev)
+    as ``G r + H conj(r_p) + S`` with the last window's G, H, S; the window at its end departs
+    from that by d [m/rev] (:func:`rate_departure`). The rate then changed by d over ``n_prev``
+    revolutions, an error of about ``n_prev |d| / 2`` in r (the trapezoidal rule against the
+    one-sided one), scaled by ``atol_m + rtol |r| + largest_tol max|r|``, maximised over the orders."""
     amp = np.abs(r)
     tol = numerics.atol_m + numerics.rtol * amp + numerics.largest_tol * amp.max(axis=1, keepdims=True)
     err = 0.5 * np.asarray(n_prev, dtype=float)[:, None] * np.abs(d) / tol
     return err.max(axis=1)
+
+
+def rate_departure(r, w, memory: "SubstepMemory", act, orders: int) -> np.ndarray:
+    """``d = w − (G r + H conj(r_p) + S)`` [m/rev] with the last substep's G, H, S (n, M)."""
+    return w - conjugate.wear_rate(r, memory.gain[act], memory.conj_gain[act], memory.rest[act],
+                                   conjugate.partner_index(memory.pair_order[act], orders))
 
 
 #: the next substep after an error estimate: ``h (0.9 / √err)`` within these factors
@@ -123,7 +132,7 @@ class StepOutcome:
 
     mean_wear_m: np.ndarray       # mean radial wear of the step [m]
     windows: np.ndarray           # dynamics windows simulated (substeps) [-]
-    probes: np.ndarray            # of which the profile was probed too (two windows) [-]
+    probes: np.ndarray            # probed profiles simulated beside them (1 per probe, 6 grouped) [-]
     self_excited: np.ndarray
     line_hz: np.ndarray
     locked: np.ndarray
@@ -139,13 +148,16 @@ class SubstepMemory:
     rest: np.ndarray
     revolutions: np.ndarray
     valid: np.ndarray
+    conj_gain: np.ndarray         # H of W = G r + H conj(r_p) + S (fleetwear.analysis.conjugate)
+    pair_order: np.ndarray        # N of the locked line whose pairs N − a, a carry H (0: none)
 
-    FIELDS = ("gain", "rest", "revolutions", "valid")
+    FIELDS = ("gain", "rest", "revolutions", "valid", "conj_gain", "pair_order")
 
     @classmethod
     def empty(cls, n: int, orders: int = MAX_MARCHED_ORDER) -> "SubstepMemory":
         return cls(np.zeros((n, orders), dtype=complex), np.zeros((n, orders), dtype=complex),
-                   np.zeros(n), np.zeros(n, dtype=bool))
+                   np.zeros(n), np.zeros(n, dtype=bool), np.zeros((n, orders), dtype=complex),
+                   np.zeros(n, dtype=np.int64))
 
 
 def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km, model: str,
@@ -160,8 +172,11 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
 
     The closed loop runs a window twice, with the profile r and with ``r + δ`` (the probe,
     :func:`probe_coefficients`), for every order's own gain G (:func:`loop_gain`), at the first
-    window of a step and after a substep whose error was too large; between, it keeps G and
-    takes the rest ``S = W − G r`` from each window. Then :func:`closed_loop_update` over a
+    window of a step and after a substep whose error was too large; a wheel locked in its last
+    window is probed by groups at δ and iδ instead, for G and H
+    (:func:`~fleetwear.analysis.conjugate.grouped_gains`). Between, it keeps G, H and takes the
+    rest ``S = W − G r − H conj(r_p)`` from each window, and with ``numerics.corrected`` takes
+    the window's departure from the last substep's rate back into that substep (trapezoidal). Then :func:`closed_loop_update` over a
     substep: the first at an operating point as long as :func:`allowed_revolutions` allows,
     the next ones scaled by the error the last one made (:func:`substep_error`), and never so
     long that an order grows more than :data:`MAX_SUBSTEP_GROWTH` (past
@@ -190,7 +205,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
         sub = replace(batch.subset(act), diameter_m=profiles.diameter_m[act].copy())
         dev = profiles.deviation_m[act]
         coeffs = order_coefficients(dev)
-        r = coeffs[:, 1:top]
+        r = coeffs[:, 1:top].copy()             # the update overwrites coeffs; r stays the start
         dyn = dynamics.subset(act)
         k = act.size
         if loop:
@@ -199,10 +214,20 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
             fresh = np.flatnonzero(probe_due[act] | ~memory.valid[act])
             out.probes[act[fresh]] += 1
             probe = probe_coefficients(r[fresh], numerics)
-            padded = np.zeros((fresh.size, coeffs.shape[1]), dtype=complex)
-            padded[:, 1:top] = probe
-            both = np.concatenate([dev, dev[fresh] + from_coefficients(padded, dev.shape[-1])])
-            pick = np.concatenate([np.arange(k), fresh])
+            # a wheel locked in its last window: its wear at order a follows conj(r_{N−a}) and the
+            # lock turns order N's phase and amplitude apart, so it is probed by groups (below N,
+            # N, above N), each at δ and iδ (fleetwear.analysis.conjugate.PROBE_GROUPS)
+            quarter = fresh[dyn.locked[fresh] & numerics.conjugate_pairs]
+            at = np.searchsorted(fresh, quarter)
+            out.probes[act[quarter]] += 2 * len(conjugate.PROBE_GROUPS) - 1
+            f2 = wheel.rotation_frequency(sub.speed_m_s, sub.diameter_m)
+            n_line = conjugate.pair_orders(dyn.line_hz[quarter], True, f2[quarter])
+            groups = [p for part in conjugate.probe_groups(probe[at], n_line) for p in (part, 1j * part)]
+            padded = np.zeros((fresh.size + len(groups) * quarter.size, coeffs.shape[1]), dtype=complex)
+            padded[:, 1:top] = np.concatenate([probe] + groups)
+            both = np.concatenate([dev, dev[fresh]] + len(groups) * [dev[quarter]]) + np.concatenate(
+                [np.zeros_like(dev), from_coefficients(padded, dev.shape[-1])])
+            pick = np.concatenate([np.arange(k), fresh] + len(groups) * [quarter])
             win = growth_window(engine, params, sub.subset(pick), both, theta[act][pick], model,
                                 numerics, dyn.subset(pick), feedback, line_method)
         else:
@@ -215,22 +240,39 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
         per_km = wear.revolutions_per_km(sub.diameter_m)
         n_left = remaining[act] * per_km
         if loop:
-            g = memory.gain[act].copy()
-            g[fresh] = loop_gain(r[fresh], w[fresh], win.wear_m[k:, 1:top], probe)[0]
-            s = w - g * r
-            first = allowed_revolutions(r, g, s, numerics)
+            g, h, pair = memory.gain[act].copy(), memory.conj_gain[act].copy(), memory.pair_order[act].copy()
+            w_probe = win.wear_m[k:k + fresh.size, 1:top]
+            g[fresh], h[fresh], pair[fresh] = loop_gain(r[fresh], w[fresh], w_probe, probe)[0], 0.0, 0
+            if quarter.size:
+                q, base = quarter.size, k + fresh.size
+                wq = [win.wear_m[base + j * q:base + (j + 1) * q, 1:top] for j in range(len(groups))]
+                now = conjugate.pair_orders(win.line_hz[quarter], win.locked[quarter], f2[quarter])
+                pair[quarter] = np.where(now == n_line, n_line, 0)      # H only while the lock holds
+                g[quarter], h[quarter] = conjugate.grouped_gains(
+                    w[quarter], wq, probe[at], n_line, conjugate.partner_index(pair[quarter], top - 1))
+            partner = conjugate.partner_index(pair, top - 1)
+            s = w - conjugate.wear_rate(r, g, h, 0.0, partner)
+            spin = conjugate.line_spin(r, w, pair)
+            grow = conjugate.growth_rates(g, h, partner, spin)
+            first = allowed_revolutions(r, grow, s, numerics)
             valid = memory.valid[act]
-            err = substep_error(r, w, memory.gain[act], memory.rest[act], memory.revolutions[act], numerics)
+            depart = rate_departure(r, w, memory, act, top - 1)
+            err = substep_error(r, depart, memory.revolutions[act], numerics)
             probe_due[act] = valid & (err > 1.0)
             with np.errstate(divide="ignore"):
                 scale = np.clip(0.9 / np.sqrt(err), *SUBSTEP_SCALE)
-            safe = safe_revolutions(g, numerics)
+            safe = safe_revolutions(grow, numerics)
             n_sub = np.minimum(np.where(valid, memory.revolutions[act] * scale, first), safe)
             # past max_windows the error control stops refining; the growth limit still holds
             last = out.windows[act] >= numerics.max_windows
             n_sub = np.minimum(n_left, np.where(last, np.maximum(n_sub, safe), n_sub))
-            coeffs[:, 1:top] = closed_loop_update(r, g, s, n_sub)
+            start = r
+            if numerics.corrected:      # the last substep to the trapezoidal rule (its window just measured d)
+                start = r - np.where(valid[:, None], 0.5 * memory.revolutions[act][:, None] * depart, 0.0)
+            coeffs[:, 1:top] = closed_loop_update(start, g, s, n_sub)
+            h_end = conjugate.update_pairs(coeffs[:, 1:top], start, g, h, s, n_sub, partner, spin)
             memory.gain[act], memory.rest[act], memory.revolutions[act] = g, s, n_sub
+            memory.conj_gain[act], memory.pair_order[act] = h_end, pair
             memory.valid[act] = True
         else:
             n_sub = n_left

@@ -44,10 +44,13 @@ VARIANTS = {
     "probe halved": (dict(probe_m=0.01e-6, probe_fraction=0.05), {}),
     "tolerances and first-substep limits quartered": (dict(rtol=0.0125, atol_m=0.005e-6, largest_tol=0.0025,
                                                            max_growth_factor=1.06, relevance_m=0.03e-6), {}),
+    "conjugate pairs": (dict(conjugate_pairs=True), {}),
+    "no trapezoidal correction": (dict(corrected=False), {}),
 }
 INVARIANCE_VARIANTS = tuple(VARIANTS)[:8]
 CONVERGENCE_VARIANTS = ("defaults", "step 5,000 km", "shortest window 40 revolutions",
-                        "tolerances halved, probe doubled")
+                        "tolerances halved, probe doubled", "probe halved", "conjugate pairs",
+                        "no trapezoidal correction")
 #: the degenerate pairs a = N/2 of the Table 1 wheels (docs/wear.md §4) and the orders
 #: reported for each, (N/2, N)
 PAIR_CASES = ((300.0, 0.915), (300.0, 0.83))

@@ -59,6 +59,13 @@ class GrowthNumerics:
         kept at ``atol_m + rtol |r_m| + largest_tol max_k |r_k|`` per order [-, m, -] (a small
         order is resolved relative to the polygon that dominates); the next substep is scaled
         accordingly
+    corrected : the next window's departure d is also taken back into the substep just made,
+        ``r ← r − n d / 2`` (the trapezoidal rule: local extrapolation, second order in the
+        substep instead of first)
+    conjugate_pairs : a wheel locked in its last window is probed by groups at δ and iδ and its
+        pairs (a, N − a) are marched R-linearly (:mod:`fleetwear.analysis.conjugate`); off (the
+        default: on, a fleet's rows depend on its sharding at the rounding level, docs/wear.md
+        §5): one probe, one complex gain per order
     max_windows : windows per wheel and mileage step after which the error control stops
         refining (the substeps then only keep every order's growth within
         :data:`MAX_SUBSTEP_GROWTH`)
@@ -80,6 +87,8 @@ class GrowthNumerics:
     rtol: float = 0.05
     atol_m: float = 0.02e-6
     largest_tol: float = 0.01
+    corrected: bool = True
+    conjugate_pairs: bool = False
     max_windows: int = 32
     aligned_revolutions: int = 2
     record_every: int = 16

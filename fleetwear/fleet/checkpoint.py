@@ -40,7 +40,7 @@ the config fingerprint, the shard layout and the checkpoint interval."""
 
 CHECKPOINT_DIR = "checkpoints"
 RUN_FORMAT = 1
-_CHECKPOINT_FORMAT = 2
+_CHECKPOINT_FORMAT = 3
 
 
 def config_fingerprint(config) -> str:
