@@ -44,10 +44,10 @@ def two_probe_gains(w, w_probe, w_quarter, probe, partner):
     """``(G, H)`` [1/rev] per order from the wear W, W' of r + δ and W'' of r + iδ (n, M): the
     parts of the response linear in δ and in its conjugate. H is 0 where no partner is set."""
     d1, d2 = w_probe - w, w_quarter - w
-    g = (d1 - 1j * d2) / (2.0 * probe)
+    g = np.divide(d1 - 1j * d2, 2.0 * probe)
     cp = conj_partner(probe, partner)
     with np.errstate(divide="ignore", invalid="ignore"):
-        h = np.where(partner >= 0, 0.5 * (d1 + 1j * d2) / np.where(partner >= 0, cp, 1.0), 0.0)
+        h = np.where(partner >= 0, np.divide(0.5 * (d1 + 1j * d2), np.where(partner >= 0, cp, 1.0)), 0.0)
     return g, h
 
 
@@ -79,7 +79,7 @@ def grouped_gains(w, w_groups, probe, pair_order, partner):
 
 def wear_rate(r, g, h, s, partner) -> np.ndarray:
     """``W = G r + H conj(r_p) + S`` [m/rev]."""
-    return g * r + h * conj_partner(r, partner) + s
+    return np.multiply(g, r) + np.multiply(h, conj_partner(r, partner)) + s
 
 
 def _pairs(partner):
@@ -96,7 +96,7 @@ def line_spin(r, w, pair_order) -> np.ndarray:
     col = np.clip(n - 1, 0, r.shape[1] - 1)[:, None]
     rn, wn = np.take_along_axis(r, col, axis=1)[:, 0], np.take_along_axis(w, col, axis=1)[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        omega = np.where((n > 0) & (np.abs(rn) > 0), (wn / np.where(np.abs(rn) > 0, rn, 1.0)).imag, 0.0)
+        omega = np.where((n > 0) & (np.abs(rn) > 0), np.divide(wn, np.where(np.abs(rn) > 0, rn, 1.0)).imag, 0.0)
     on_line = np.arange(1, r.shape[1] + 1)[None, :] == n[:, None]
     return np.where(partner_index(n, r.shape[1]) >= 0, omega[:, None] * np.where(on_line, 2.0, 1.0), 0.0)
 
@@ -120,7 +120,7 @@ def growth_rates(g, h, partner, spin=None) -> np.ndarray:
         m = _pair_matrix(g, h, spin, wheel, a, b)
         half = 0.5 * (m[:, 0, 0] + m[:, 1, 1])
         det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
-        root = np.sqrt(half * half - det)
+        root = np.sqrt(np.multiply(half, half) - det)
         rate = np.maximum(-(half + root).real, -(half - root).real)
         grow[wheel, a] = rate
         grow[wheel, b] = rate
@@ -133,7 +133,7 @@ def update_pairs(r_new, r, g, h, s, n, partner, spin=None) -> np.ndarray:
     orders keep what the scalar update gave. Returns H at the end of the march."""
     spin = np.zeros(g.shape) if spin is None else spin
     nn = np.asarray(n, dtype=float)
-    h_end = h * np.exp(-1j * spin * nn[:, None])
+    h_end = np.multiply(h, np.exp(-1j * spin * nn[:, None]))
     wheel, a, b = _pairs(partner)
     if wheel.size == 0:
         return h_end
@@ -148,7 +148,7 @@ def update_pairs(r_new, r, g, h, s, n, partner, spin=None) -> np.ndarray:
     y0 = np.stack([r[wheel, a], np.conj(r[wheel, b]), s[wheel, a], np.conj(s[wheel, b])], axis=1)
     y = np.einsum("kij,kj->ki", e, y0)
     turn = np.exp(-0.5j * om * nn[wheel])
-    ra, rb = y[:, 0] * turn, np.conj(y[:, 1]) * turn
+    ra, rb = np.multiply(y[:, 0], turn), np.multiply(np.conj(y[:, 1]), turn)
     self_pair = a == b
     r_new[wheel, a] = np.where(self_pair, 0.5 * (ra + rb), ra)
     r_new[wheel[~self_pair], b[~self_pair]] = rb[~self_pair]

@@ -47,7 +47,7 @@ def probe_coefficients(r, numerics: GrowthNumerics) -> np.ndarray:
     order's own phase, so that turning the wheel's angle origin turns the probe with it."""
     amp = np.abs(r)
     own = np.where(amp > 0, r / np.where(amp > 0, amp, 1.0), 1.0)
-    phase = own * probe_phase(np.arange(1, r.shape[-1] + 1))
+    phase = np.multiply(own, probe_phase(np.arange(1, r.shape[-1] + 1)))
     return np.maximum(numerics.probe_m, numerics.probe_fraction * amp) * phase
 
 
@@ -55,7 +55,7 @@ def loop_gain(r, w, w_probe, probe):
     """Per order, the loop's own gain ``G = (W' − W)/δ`` [1/rev] from the wear per revolution
     W of profile r and W' of r + δ, and the rest ``S = W − G r`` [m/rev]: the wear that order's
     own amplitude does not explain (eq. 15's load, harmonics and products of other orders)."""
-    g = (w_probe - w) / probe
+    g = np.divide(w_probe - w, probe)
     return g, w - g * r
 
 
@@ -68,7 +68,7 @@ def closed_loop_update(r, g, s, n):
     decay = np.exp(-np.clip(x.real, -700.0, None) - 1j * x.imag)
     small = np.abs(x) < 1e-8
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        lag = np.where(small, nn * (1.0 - 0.5 * x), (1.0 - decay) / np.where(small, 1.0, g))
+        lag = np.where(small, nn * (1.0 - 0.5 * x), np.divide(1.0 - decay, np.where(small, 1.0, g)))
     return r * decay - s * lag
 
 
@@ -107,6 +107,20 @@ def substep_error(r, d, n_prev, numerics: GrowthNumerics) -> np.ndarray:
     tol = numerics.atol_m + numerics.rtol * amp + numerics.largest_tol * amp.max(axis=1, keepdims=True)
     err = 0.5 * np.asarray(n_prev, dtype=float)[:, None] * np.abs(d) / tol
     return err.max(axis=1)
+
+
+def ramp_response(g, n) -> np.ndarray:
+    """Response [rev] of ``dr/dn = −G r − d s/n`` at s = n to a rate that departs linearly by d
+    over a substep of n (n_wheels,) revolutions: ``n (x − 1 + e^(−x)) / x²`` with x = G n (the
+    exponential integrator's second-order term; n/2, the trapezoidal rule, where |x| is small, and
+    1/G for a stiff decaying order, which follows its equilibrium)."""
+    nn = np.asarray(n, dtype=float)[:, None]
+    x = g * nn
+    small = np.abs(x) < 1e-4
+    xs = np.where(small, 1.0, x)
+    with np.errstate(over="ignore", invalid="ignore"):
+        full = np.divide(nn * (xs - 1.0 + np.exp(-np.clip(xs.real, -700.0, None) - 1j * xs.imag)), xs * xs)
+    return np.where(small, nn * (0.5 - x / 6.0), full)
 
 
 def rate_departure(r, w, memory: "SubstepMemory", act, orders: int) -> np.ndarray:
@@ -267,8 +281,8 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
             last = out.windows[act] >= numerics.max_windows
             n_sub = np.minimum(n_left, np.where(last, np.maximum(n_sub, safe), n_sub))
             start = r
-            if numerics.corrected:      # the last substep to the trapezoidal rule (its window just measured d)
-                start = r - np.where(valid[:, None], 0.5 * memory.revolutions[act][:, None] * depart, 0.0)
+            if numerics.corrected:      # the last substep with its rate changing linearly (its window measured d)
+                start = r - np.where(valid[:, None], np.multiply(ramp_response(memory.gain[act], memory.revolutions[act]), depart), 0.0)
             coeffs[:, 1:top] = closed_loop_update(start, g, s, n_sub)
             h_end = conjugate.update_pairs(coeffs[:, 1:top], start, g, h, s, n_sub, partner, spin)
             memory.gain[act], memory.rest[act], memory.revolutions[act] = g, s, n_sub

@@ -44,13 +44,12 @@ VARIANTS = {
     "probe halved": (dict(probe_m=0.01e-6, probe_fraction=0.05), {}),
     "tolerances and first-substep limits quartered": (dict(rtol=0.0125, atol_m=0.005e-6, largest_tol=0.0025,
                                                            max_growth_factor=1.06, relevance_m=0.03e-6), {}),
-    "conjugate pairs": (dict(conjugate_pairs=True), {}),
+    "no conjugate pairs": (dict(conjugate_pairs=False), {}),
     "no trapezoidal correction": (dict(corrected=False), {}),
 }
 INVARIANCE_VARIANTS = tuple(VARIANTS)[:8]
-CONVERGENCE_VARIANTS = ("defaults", "step 5,000 km", "shortest window 40 revolutions",
-                        "tolerances halved, probe doubled", "probe halved", "conjugate pairs",
-                        "no trapezoidal correction")
+CONVERGENCE_VARIANTS = ("defaults", "step 5,000 km", "shortest window 40 revolutions", "tolerances halved",
+                        "probe halved", "probe doubled", "tolerances and first-substep limits quartered")
 #: the degenerate pairs a = N/2 of the Table 1 wheels (docs/wear.md §4) and the orders
 #: reported for each, (N/2, N)
 PAIR_CASES = ((300.0, 0.915), (300.0, 0.83))
@@ -58,12 +57,17 @@ PAIR_ORDERS = ((10, 20), (9, 18))
 PAIR_VARIANTS = ("defaults",) + tuple(VARIANTS)[8:]
 
 
-def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, report_orders=None) -> dict:
+#: the orders whose amplitudes the convergence table reports beside the dominant one (the pairs)
+CONVERGENCE_ORDERS = (9, 10, 11, 12, 18, 19, 20, 23, 25, 30)
+
+
+def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, report_orders=None,
+          common: dict | None = None) -> dict:
     """Run every variant on every case; returns ``{variant: {"orders", "amplitude_um",
     "windows", "profile_turned_error", "order_amplitude_um"}}`` (``profile_turned_error``: for
     the angle-origin variant, the largest difference between its profile turned back and the
     defaults', over the defaults' largest deviation; ``order_amplitude_um``: per case, the
-    amplitudes of its ``report_orders``)."""
+    amplitudes of its ``report_orders``; ``common``: GrowthNumerics fields set in every variant)."""
     from .growth import from_coefficients, order_coefficients, rotate
     from .polygon_growth import evolve
     v = np.array([c[0] for c in cases])
@@ -73,7 +77,7 @@ def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, re
         numerics, extra = VARIANTS[name]
         kw = dict(distance_km=distance_km, step_km=10_000.0, wheel_ids=[0] * v.size)
         kw.update(extra)
-        h = evolve(params, v, diameter_m=d, numerics=GrowthNumerics(**numerics), **kw)
+        h = evolve(params, v, diameter_m=d, numerics=GrowthNumerics(**{**(common or {}), **numerics}), **kw)
         order, amp = h.dominant((10, 40))
         row = {"orders": order.tolist(), "amplitude_um": np.round(amp * 1e6, 3).tolist(),
                "windows": h.windows.sum(axis=0).tolist()}
@@ -106,13 +110,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.growth_study", description=__doc__.split("\n\n")[0])
     ap.add_argument("table", choices=["invariance", "convergence", "pairs", "lock"])
     ap.add_argument("--preset", default=DEFAULT_PRESET)
+    ap.add_argument("--no-conjugate-pairs", action="store_true",
+                    help="every variant with GrowthNumerics(conjugate_pairs=False): one complex gain per order")
     args = ap.parse_args(argv)
     p = load_preset(args.preset)
     with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
         if args.table == "invariance":
             res = study(p, INVARIANCE_CASES)
         elif args.table == "convergence":
-            res = study(p, CONVERGENCE_CASES, CONVERGENCE_VARIANTS)
+            res = study(p, CONVERGENCE_CASES, CONVERGENCE_VARIANTS,
+                        report_orders=[CONVERGENCE_ORDERS] * len(CONVERGENCE_CASES),
+                        common={"conjugate_pairs": False} if args.no_conjugate_pairs else None)
         elif args.table == "pairs":
             res = study(p, PAIR_CASES, PAIR_VARIANTS, report_orders=PAIR_ORDERS)
         else:

@@ -59,13 +59,12 @@ class GrowthNumerics:
         kept at ``atol_m + rtol |r_m| + largest_tol max_k |r_k|`` per order [-, m, -] (a small
         order is resolved relative to the polygon that dominates); the next substep is scaled
         accordingly
-    corrected : the next window's departure d is also taken back into the substep just made,
-        ``r ← r − n d / 2`` (the trapezoidal rule: local extrapolation, second order in the
-        substep instead of first)
+    corrected : the next window's departure d is also taken back into the substep just made as a
+        rate that changed linearly over it (:func:`~fleetwear.analysis.growth.ramp_response`: n d / 2
+        for a slow order, the trapezoidal rule; d / G for a stiff one): second order in the substep
     conjugate_pairs : a wheel locked in its last window is probed by groups at δ and iδ and its
-        pairs (a, N − a) are marched R-linearly (:mod:`fleetwear.analysis.conjugate`); off (the
-        default: on, a fleet's rows depend on its sharding at the rounding level, docs/wear.md
-        §5): one probe, one complex gain per order
+        pairs (a, N − a) are marched R-linearly (:mod:`fleetwear.analysis.conjugate`); off: one
+        probe, one complex gain per order
     max_windows : windows per wheel and mileage step after which the error control stops
         refining (the substeps then only keep every order's growth within
         :data:`MAX_SUBSTEP_GROWTH`)
@@ -88,7 +87,7 @@ class GrowthNumerics:
     atol_m: float = 0.02e-6
     largest_tol: float = 0.01
     corrected: bool = True
-    conjugate_pairs: bool = False
+    conjugate_pairs: bool = True
     max_windows: int = 32
     aligned_revolutions: int = 2
     record_every: int = 16
@@ -194,7 +193,7 @@ def from_coefficients(coeffs, n_points: int) -> np.ndarray:
     keep = min(c.shape[-1], n_points // 2 + 1)
     spec = np.zeros(c.shape[:-1] + (n_points // 2 + 1,), dtype=complex)
     m = np.arange(keep)
-    spec[..., :keep] = c[..., :keep] * (0.5 * n_points) * np.exp(1j * np.pi * m / n_points)
+    spec[..., :keep] = np.multiply(c[..., :keep] * (0.5 * n_points), np.exp(1j * np.pi * m / n_points))
     spec[..., 0] *= 2.0
     return np.fft.irfft(spec, n=n_points, axis=-1)
 
@@ -203,7 +202,7 @@ def rotate(coeffs, angle_rad) -> np.ndarray:
     """Coefficients of ``v(θ + angle)``: each order turned by ``e^(i m angle)`` (per row)."""
     c = np.asarray(coeffs, dtype=complex)
     a = np.asarray(angle_rad, dtype=float).reshape(-1, 1) if np.ndim(angle_rad) else angle_rad
-    return c * np.exp(1j * np.arange(c.shape[-1]) * a)
+    return np.multiply(c, np.exp(1j * np.arange(c.shape[-1]) * a))
 
 
 # -- the window ------------------------------------------------------------------------------
@@ -230,8 +229,8 @@ def load_profile_coefficients(params, batch: WheelBatch, deviation_m, feedback: 
     if feedback:
         r = order_coefficients(deviation_m)
         m = np.arange(1, n_orders)[None, :]
-        c[:, 1:] = r[:, 1:] * vertical.load_transfer(params, m, batch.speed_m_s[:, None],
-                                                        batch.diameter_m[:, None], batch.load_n[:, None])
+        c[:, 1:] = np.multiply(r[:, 1:], vertical.load_transfer(params, m, batch.speed_m_s[:, None],
+                                                                batch.diameter_m[:, None], batch.load_n[:, None]))
     kd, nd = batch.dynamic_load_coefficient, batch.dynamic_load_ratio
     on = kd > 0
     if on.any():
