@@ -1,8 +1,11 @@
-"""The fleet rows of today's code against those of the code before the performance work
-(issue 12): ``tests/data/previous_path_rows.csv`` was written by
-``scripts/make_previous_path_rows.py`` run on commit f5acfcb (40 wheels of
-``configs/crh3-fleet.toml``, 3 steps of 10,000 km, closed loop). The issue's tolerances:
-dominant order identical in >= 99 % of rows, polygon amplitude within 2 % at p95.
+"""The fleet rows of today's code against those of a fixed earlier code path:
+``tests/data/previous_path_rows.csv`` was written by ``scripts/make_previous_path_rows.py``
+(40 wheels of ``configs/crh3-fleet.toml``, 3 steps of 10,000 km, closed loop), first on commit
+f5acfcb (before issue 12's performance work), rewritten in December 2026 when the march gained
+its second-order correction (a change of the physics' numerics, not a refactor: against the f5acfcb
+rows, the dominant order the same in 93 % of rows and the amplitude within 46 % at p95, these
+being young wheels growing from their seed). The tolerances: dominant order identical in
+>= 99 % of rows, polygon amplitude within 2 % at p95.
 
 The changes since are exact up to rounding (one spin-up call for all wheels of a window, the
 measured windows grouped by length only, the kernel's phases in a run-time loop: ~1e-12 here) or
