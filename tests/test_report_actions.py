@@ -14,7 +14,7 @@ from fleetwear.fleet import load_config, sample_fleet
 from fleetwear.fleet.result import fleet_table
 from fleetwear.reporting import compare_runs, load_run, write_report
 from fleetwear.reporting.compare import METRICS, reading
-from fleetwear.reporting.metrics import metric_values, result_stats
+from fleetwear.fleet.metrics import metric_values, result_stats
 from fleetwear.reporting.sections import life_sentence
 from fleetwear.reporting.workshop import MONTH_DAYS, cut_stats, monthly_load
 from fleetwear.reporting.worklist import WORKLIST_COLUMNS, final_state, worklist
@@ -205,6 +205,23 @@ def test_metrics_with_unit_weights_are_the_summary(result):
     assert v["polygon_level_mean_db"] == pytest.approx(s["polygon_level_db"]["mean"])
     assert v["polygon_level_p95_db"] == pytest.approx(s["polygon_level_db"]["p95"])
     assert v["share_self_excited"] == pytest.approx(s["share_self_excited"])
+
+
+def test_the_summary_intervals_hold_the_summary(result):
+    from fleetwear.fleet.metrics import summary_intervals
+    from fleetwear.fleet.summary import modal_order
+    s = result.summary
+    lc = result.tables["lifecycle"].to_pandas()
+    ci = summary_intervals(lc, result.events, result.config, daily_km=result.daily_km())
+    v = metric_values(result_stats(result))
+    for k, (lo, hi) in ci["metrics"].items():
+        if lo is not None:
+            assert lo <= v[k] <= hi, k
+    assert ci["metrics"]["polygon_level_p95_db"][1] > ci["metrics"]["polygon_level_p95_db"][0]
+    for band, counts in s["dominant_order_by_diameter_band"].items():
+        if counts:
+            orders = [int(o) for o, c in counts.items() for _ in range(int(c))]
+            assert modal_order(orders) in ci["modal_order_by_diameter_band"][band], band
 
 
 def test_a_run_compared_with_itself(result):

@@ -17,3 +17,15 @@ def test_fine_sweep_resolves_the_subcritical_fold_at_beta2(calibrated):
     assert 1.83 <= fold <= 1.845
     h = [p for p in res.hopf if abs(p["value"] - 1.8) < 0.01]
     assert h and h[0]["kind"] == "subcritical"
+
+
+def test_fleet_statistics_stay_within_their_monte_carlo_interval():
+    """Issue 20 item 7: a dt 1e-4 shorter, a 5,000 km step and the probe x 2 move the summary's
+    statistics and modal orders by less than their own 95 % interval (32 wheels, 40,000 km)."""
+    from fleetwear.data import demo_config_path
+    from fleetwear.fleet import load_config
+    from fleetwear.fleet.numerics_check import check
+    res = check(load_config(demo_config_path()).with_overrides(wheels=32, horizon_km=40_000.0))
+    assert set(res["variants"]) == {"dt 1e-4 shorter", "step 5,000 km", "probe x 2"}
+    for name, v in res["variants"].items():
+        assert v["all_inside"], (name, v)

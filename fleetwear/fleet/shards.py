@@ -121,7 +121,7 @@ def _as_written_now(name: str, table):
 
 
 def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invariants: bool = False,
-              on_step=None, initial=None) -> dict:
+              on_step=None, initial=None, numerics=None, dt_s=None) -> dict:
     """Simulate shard ``spec`` over the whole horizon; returns ``{"shard", "threads",
     "profile_wheels", "steps_run", "tables"}``, ``tables`` mapping each of :data:`TABLES`
     to the shard's rows as one :class:`pyarrow.Table` (all steps, in step order).
@@ -134,6 +134,8 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     when the first shard of the process builds its engine. ``on_step(1)`` is called after
     every step (a progress bar). ``initial``: measured starting profiles by wheel id
     (:class:`fleetwear.io.measured.Measurement`); the shard takes those of its wheels.
+    ``numerics`` (:class:`~fleetwear.analysis.growth.GrowthNumerics`) and ``dt_s`` replace the
+    march's numerics and the engine's step (studies of the numerics, :mod:`fleetwear.fleet.numerics_check`).
     """
     import pyarrow as pa
 
@@ -161,7 +163,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     if start >= n_steps:
         return result(0)
     mine = {w: m for w, m in (initial or {}).items() if spec.first_wheel <= w < spec.first_wheel + spec.n_wheels}
-    sim = ShardSimulator(config, spec.wheel_id, line_method, initial=mine)
+    sim = ShardSimulator(config, spec.wheel_id, line_method, initial=mine, numerics=numerics, dt_s=dt_s)
     if state is None:
         state = sim.initial_state()
     if run_dir is not None:

@@ -108,6 +108,7 @@ from .result import FleetResult, FleetSummary, fleet_table
 from .sampling import sample_fleet
 from .stepper import (DOMINANT_BAND, PROFILE_SAMPLE_WHEELS, ShardSimulator,  # noqa: F401
                       profile_sample_ids)
+from .metrics import summary_intervals
 from .summary import summarise, write_summary
 
 WHEELS_FILE = "wheels.parquet"
@@ -187,7 +188,9 @@ def summarise_tables(config: FleetConfig, tables: dict, daily_km=None, field_cas
     ev = tables["events"].to_pandas()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return summarise(lc, ev, config, field_cases, wall_time_s=wall_time_s, daily_km=daily_km)
+        summary = summarise(lc, ev, config, field_cases, wall_time_s=wall_time_s, daily_km=daily_km)
+        summary["confidence_95"] = summary_intervals(lc, ev, config, daily_km=daily_km)
+    return summary
 
 
 def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=None) -> dict:

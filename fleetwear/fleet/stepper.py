@@ -53,7 +53,7 @@ class StepRows:
         return {"lifecycle": self.lifecycle, "events": self.events, "profiles": self.profiles}
 
 
-def taichi_engine(params, threads: int):
+def taichi_engine(params, threads: int, dt_s: float | None = None):
     """A TaichiEngine, initialising Taichi with ``threads`` unless it already runs
     (then ``threads`` is ignored with a warning: results do not depend on it)."""
     from .. import _taichi
@@ -64,7 +64,7 @@ def taichi_engine(params, threads: int):
                       RuntimeWarning, stacklevel=3)
     else:
         _taichi.init(threads)
-    return TaichiEngine(params), _taichi.active_threads()
+    return (TaichiEngine(params) if dt_s is None else TaichiEngine(params, dt_s=dt_s)), _taichi.active_threads()
 
 
 @dataclass
@@ -89,20 +89,21 @@ class ShardSimulator:
         with them: draws are keyed on the wheel (:mod:`fleetwear.streams`) and every
         wheel's windows are its own (:func:`fleetwear.analysis.growth.growth_window`).
     line_method : see :data:`fleetwear.analysis.single.LINE_METHODS`
+    numerics, dt_s : the march's numerics and the engine's step (None: the config's and the defaults)
     """
 
     def __init__(self, config: FleetConfig, wheel_id, line_method: str = DEFAULT_LINE_METHOD,
-                 initial=None):
+                 initial=None, numerics: GrowthNumerics | None = None, dt_s: float | None = None):
         check_line_method(line_method)
         self.config, self.line_method = config, line_method
         self.initial = dict(initial or {})     # wheel_id -> io.measured.Measurement: a measured start
         self.wheel_id = np.asarray(wheel_id, dtype=np.int32)
         self.sample = sample_fleet(config, self.wheel_id)
         self.params = config.physics.parameters
-        self.engine, self.threads = taichi_engine(self.params, config.run.threads)
+        self.engine, self.threads = taichi_engine(self.params, config.run.threads, dt_s)
         self.n_bins = N_BINS
         self.n_orders = min(MAX_ORDER, N_ORDER_LEVELS)
-        self.numerics = GrowthNumerics(revolutions=float(config.run.window_revolutions))
+        self.numerics = numerics or GrowthNumerics(revolutions=float(config.run.window_revolutions))
         self.kept = np.flatnonzero(np.isin(self.wheel_id, profile_sample_ids(config.fleet.wheels)))
 
     def initial_state(self) -> ShardState:

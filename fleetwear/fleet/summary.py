@@ -20,6 +20,10 @@
 * ``top_decile_orders`` – the rows whose ``polygon_level_db`` is at or above the 90th
   percentile (``threshold_db``, ``rows``): the share of each ``dominant_order`` among them
   (``"none"``: not self-excited, or uniform), which orders the worst polygons are.
+* ``confidence_95`` – added by the run (:func:`fleetwear.fleet.metrics.summary_intervals`):
+  the Monte Carlo 95 % interval of the reprofilings, replacements, life, level mean and p95
+  and share self-excited (a bootstrap over wheel positions), and per diameter band the orders
+  modal in at least 2.5 % of the resamples.
 * ``median_frequency_hz`` – median ``frequency_hz`` of the self-excited rows (None if none).
 * ``nonfinite_wheels`` – wheel positions whose state went NaN or infinite (a ``status`` of
   ``nonfinite`` in some row). All their rows and events are left out of every other

@@ -8,7 +8,7 @@
   workshop's load per month and the material per cut (:mod:`fleetwear.reporting.workshop`);
 * :func:`compare_runs` / :func:`write_comparison` - a table and a page comparing runs, with
   differences to the first run and their bootstrap confidence intervals
-  (:mod:`fleetwear.reporting.compare`, :mod:`fleetwear.reporting.metrics`);
+  (:mod:`fleetwear.reporting.compare`, :mod:`fleetwear.fleet.metrics`);
 * :func:`load_run` - read a run directory back into its ``FleetResult``
   (:mod:`fleetwear.reporting.rundir`).
 """

@@ -3,7 +3,7 @@
 :func:`compare_runs` takes :class:`~fleetwear.fleet.result.FleetResult` objects (or reads run
 directories with :func:`~fleetwear.reporting.rundir.load_run`) and returns one table row per
 run, with each metric's difference to the **first** run (the baseline) and its 95 % Monte
-Carlo confidence interval (a bootstrap over wheels, :mod:`fleetwear.reporting.metrics`),
+Carlo confidence interval (a bootstrap over wheels, :mod:`fleetwear.fleet.metrics`),
 plus a self-contained HTML page: one sentence per difference, a table of the differences,
 the table of values and one bar chart per metric (base64 PNG, inline CSS, no external links).
 """
@@ -18,7 +18,7 @@ import pandas as pd
 from ..fleet.result import FleetResult
 from ..plots.fleet import plot_metric_bars
 from .htmlkit import CSS, _img, _ok, _table, esc, fmt
-from .metrics import N_RESAMPLES, SEED, bootstrap, interval, resample_weights, result_stats, same_fleet
+from ..fleet.metrics import N_RESAMPLES, SEED, bootstrap, interval, resample_weights, result_stats, same_fleet
 from .rundir import DEFAULT_FIELD_FILE, load_run
 
 METRICS = (
@@ -275,7 +275,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
     parts.append(f'<p class="muted">95 % confidence intervals: {n_resamples} bootstrap resamples '
                  "over wheels (wheel positions drawn with replacement, seed "
                  f"{seed}; the metric recomputed on their lifecycle and events; "
-                 "fleetwear.reporting.metrics). Runs of the same sampled fleet are resampled with "
+                 "fleetwear.fleet.metrics). Runs of the same sampled fleet are resampled with "
                  f"the same draws (paired), others independently ({esc(pairs)}). The intervals "
                  "cover the sampling of the fleet, not the model or the extrapolation of wheel lives.</p>")
     parts.append(f'<p class="muted">{esc(POLYGON_LEVEL_NOTE)}</p>')

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import UserInputError
+from ..fleet.metrics import summary_intervals
 from ..fleet.result import FleetResult, FleetSummary
 from ..fleet.simulate import WHEELS_FILE
 from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
@@ -173,7 +174,9 @@ def load_run(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool =
         lc = tables["lifecycle"].drop_columns(["order_levels_db"]).to_pandas()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            summary = summarise(lc, tables["events"].to_pandas(), cfg, field_cases, daily_km=daily)
+            ev = tables["events"].to_pandas()
+            summary = summarise(lc, ev, cfg, field_cases, daily_km=daily)
+            summary["confidence_95"] = summary_intervals(lc, ev, cfg, daily_km=daily)
         notes.append(f"no {SUMMARY_FILE}: summary recomputed from the Parquet files")
     else:
         summary = {}

@@ -1,4 +1,4 @@
-"""The comparison's metrics, computed per wheel position once, and their Monte Carlo
+"""The fleet metrics, computed per wheel position once, and their Monte Carlo
 confidence intervals by a bootstrap over wheels.
 
 :func:`wheel_stats` reduces a run to per-wheel sums (events, wheel-steps, self-excited
@@ -72,7 +72,7 @@ def wheel_stats(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
                 daily_km=None) -> WheelStats:
     """Per-wheel sums of a run (lifecycle at least :data:`STATS_LIFECYCLE_COLUMNS` less
     ``status``), non-finite wheels left out as in the summary."""
-    from ..fleet.summary import wheel_lives, without_nonfinite_wheels
+    from .summary import wheel_lives, without_nonfinite_wheels
     lc, ev, _ = without_nonfinite_wheels(lifecycle_df, events_df)
     wid = lc["wheel_id"].to_numpy(dtype=np.int64)
     ids = np.unique(wid)
@@ -177,3 +177,55 @@ def same_fleet(a, b) -> bool:
     x = fa[cols].sort_values("wheel_id").reset_index(drop=True)
     y = fb[cols].sort_values("wheel_id").reset_index(drop=True)
     return bool(x.equals(y))
+
+
+def modal_orders_by_band(lifecycle_df: pd.DataFrame, wheel_ids, edges, labels, weights) -> dict:
+    """Per diameter band, the modal ``dominant_order`` of the self-excited rows with wheel ``i``
+    counted ``weights[r, i]`` times, for every row r of ``weights``: ``{label: (n_resamples,)}``
+    (0 where the band has no such row; ties to the lowest order, as the summary's)."""
+    lc = lifecycle_df
+    order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)
+    keep = lc["self_excited"].to_numpy(dtype=bool) & np.isfinite(order) & (order >= 1)
+    diam = lc["diameter_mm"].to_numpy(dtype=float)[keep]
+    band = np.clip(np.searchsorted(edges, diam, side="right") - 1, 0, len(labels) - 1)
+    pos = np.searchsorted(wheel_ids, lc["wheel_id"].to_numpy(dtype=np.int64)[keep])
+    order = order[keep].astype(np.int64)
+    out = {}
+    for b, lab in enumerate(labels):
+        sel = band == b
+        orders = np.unique(order[sel])
+        if not orders.size:
+            out[lab] = np.zeros(len(weights), dtype=np.int64)
+            continue
+        counts = np.zeros((len(wheel_ids), orders.size))
+        np.add.at(counts, (pos[sel], np.searchsorted(orders, order[sel])), 1.0)
+        drawn = np.asarray(weights, dtype=float) @ counts                  # (n_resamples, orders)
+        out[lab] = np.where(drawn.max(axis=1) > 0, orders[np.argmax(drawn, axis=1)], 0)
+    return out
+
+
+def summary_intervals(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
+                      daily_km=None, n_resamples: int = N_RESAMPLES, level: float = 0.95) -> dict:
+    """The summary's Monte Carlo intervals: for each metric of :data:`METRIC_COLUMNS` its central
+    ``level`` bootstrap interval over wheel positions, and per diameter band of
+    ``dominant_order_by_diameter_band`` the orders that are modal in at least (1 − level)/2 of
+    the resamples (the modal order's interval), ``{"level", "resamples", "metrics", "modal_order_by_diameter_band"}``."""
+    from .summary import diameter_bands, without_nonfinite_wheels
+    stats = wheel_stats(lifecycle_df, events_df, config, daily_km=daily_km)
+    weights = resample_weights(stats.wheel_ids.size, n_resamples)
+    samples = bootstrap(stats, weights)
+    lc, _, _ = without_nonfinite_wheels(lifecycle_df, events_df)
+    edges, labels = diameter_bands(float(config.fleet.scrap_diameter_mm), float(config.fleet.new_diameter_mm))
+    modal = modal_orders_by_band(lc, stats.wheel_ids, edges, labels, weights) if len(lc) else {}
+    tail = 0.5 * (1.0 - level)
+    modal_sets = {}
+    for lab, m in modal.items():
+        vals, counts = np.unique(m[m > 0], return_counts=True)
+        modal_sets[lab] = [int(v) for v, c in zip(vals, counts) if c >= tail * len(m)]
+    return {"level": level, "resamples": int(n_resamples),
+            "metrics": {k: [_finite(v) for v in interval(samples[k], level)] for k in METRIC_COLUMNS},
+            "modal_order_by_diameter_band": modal_sets}
+
+
+def _finite(x):
+    return float(x) if np.isfinite(x) else None

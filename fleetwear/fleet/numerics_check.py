@@ -1,0 +1,98 @@
+"""Fleet statistics against immaterial numerics: does a dt 1e-4 shorter, a 5,000 km step or a
+doubled probe move the summary's statistics by more than their own Monte Carlo 95 % interval?
+
+``python -m fleetwear.fleet.numerics_check [CONFIG] [--wheels N] [--horizon-km KM]`` runs the
+fleet in memory once with the defaults and once per variant of :func:`variants` and prints one
+JSON object: per statistic the defaults' value and 95 % interval
+(:func:`fleetwear.fleet.metrics.summary_intervals`), and per variant its value and whether it
+lies inside; per diameter band the modal order and whether it is one of the defaults' modal
+orders. ``docs/wear.md`` §5 quotes it; ``tests/test_slow_studies.py`` runs it on a small fleet.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import json
+import sys
+import warnings
+
+import numpy as np
+
+#: the statistics checked (the summary's names of fleetwear.fleet.metrics.METRIC_COLUMNS)
+CHECKED = ("reprofilings_per_million_km", "mean_life_km", "polygon_level_mean_db", "polygon_level_p95_db",
+           "share_self_excited")
+
+
+def variants() -> dict:
+    """name: keyword arguments of :func:`fleet_statistics` (a change that should not matter)."""
+    from ..analysis.growth import GrowthNumerics
+    from ..engine.base import DEFAULT_DT_S
+    base = GrowthNumerics()
+    return {
+        "dt 1e-4 shorter": {"dt_s": DEFAULT_DT_S * (1.0 - 1e-4)},
+        "step 5,000 km": {"step_km": 5_000.0},
+        "probe x 2": {"probe": {"probe_m": 2.0 * base.probe_m, "probe_fraction": 2.0 * base.probe_fraction}},
+    }
+
+
+def fleet_statistics(config, dt_s=None, step_km=None, probe=None) -> tuple[dict, dict, dict]:
+    """(metric values, their intervals, modal order per band) of one in-memory run of ``config``."""
+    from ..analysis.growth import GrowthNumerics
+    from ..analysis.single import DEFAULT_LINE_METHOD
+    from .metrics import metric_values, summary_intervals, wheel_stats
+    from .shards import run_shard, shard_layout
+    from .summary import summarise
+    if step_km is not None:
+        config = dataclasses.replace(config, run=dataclasses.replace(config.run, step_km=float(step_km)))
+    numerics = GrowthNumerics(revolutions=float(config.run.window_revolutions), **(probe or {}))
+    spec = shard_layout(config.fleet.wheels, config.fleet.wheels)[0]
+    tables = run_shard(config, None, spec, line_method=DEFAULT_LINE_METHOD, numerics=numerics, dt_s=dt_s)["tables"]
+    lc, ev = tables["lifecycle"].to_pandas(), tables["events"].to_pandas()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        values = metric_values(wheel_stats(lc, ev, config))
+        ci = summary_intervals(lc, ev, config)
+        bands = summarise(lc, ev, config)["dominant_order_by_diameter_band"]
+    modal = {b: (max(c.items(), key=lambda kv: (kv[1], -int(kv[0])))[0] if c else None) for b, c in bands.items()}
+    return values, ci, {b: (int(m) if m is not None else None) for b, m in modal.items()}
+
+
+def check(config) -> dict:
+    """Every variant of :func:`variants` against the defaults' intervals (see the module docstring)."""
+    values, ci, modal = fleet_statistics(config)
+    out = {"wheels": config.fleet.wheels, "horizon_km": config.run.horizon_km,
+           "defaults": {k: values[k] for k in CHECKED}, "interval_95": {k: ci["metrics"][k] for k in CHECKED},
+           "modal_order": modal, "modal_orders_95": ci["modal_order_by_diameter_band"], "variants": {}}
+    for name, kw in variants().items():
+        v, _, m = fleet_statistics(config, **kw)
+        inside = {}
+        for k in CHECKED:
+            lo, hi = ci["metrics"][k]
+            inside[k] = bool(lo is not None and np.isfinite(v[k]) and lo <= v[k] <= hi) or \
+                (lo is None and not np.isfinite(v[k]))
+        modal_ok = {b: (o is None and not ci["modal_order_by_diameter_band"].get(b)) or
+                    o in ci["modal_order_by_diameter_band"].get(b, []) for b, o in m.items()}
+        out["variants"][name] = {"values": {k: v[k] for k in CHECKED}, "inside": inside, "modal_order": m,
+                                 "modal_inside": modal_ok,
+                                 "all_inside": all(inside.values()) and all(modal_ok.values())}
+    return out
+
+
+def main(argv=None) -> int:
+    from ..data import demo_config_path
+    from .loader import load_config
+    ap = argparse.ArgumentParser(prog="python -m fleetwear.fleet.numerics_check", description=__doc__.split("\n\n")[0])
+    ap.add_argument("config", nargs="?", default=str(demo_config_path()))
+    ap.add_argument("--wheels", type=int, default=64)
+    ap.add_argument("--horizon-km", type=float, default=100_000.0)
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config).with_overrides(wheels=args.wheels, horizon_km=args.horizon_km)
+    with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
+        res = check(cfg)
+    print(json.dumps(res, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
