@@ -178,6 +178,15 @@ def test_outputs_schemas_and_metadata(base, run_a):
     assert on_disk["wheels"] == N_WHEELS and on_disk["horizon_km"] == 40000.0
     assert {k: v for k, v in summary.items() if k != "run_dir"} == on_disk
     assert [c["case"] for c in summary["field_check"]["cases"]] == ["crh3-915", "crh3-875", "crh3-830"]
+    # the worst decile of rows, by what they are: their share per order adds to 1
+    top = summary["top_decile_orders"]
+    worst = df["polygon_level_db"] >= top["threshold_db"]
+    assert top["rows"] == worst.sum() and abs(sum(top["share_by_order"].values()) - 1.0) < 1e-9
+    stable = (worst & ~df["self_excited"]).mean() / worst.mean()
+    assert top["share_by_order"].get("not self-excited", 0.0) == pytest.approx(stable)
+    ci = summary["confidence_95"]["metrics"]
+    lo, hi = ci["polygon_level_p95_db"]
+    assert lo <= summary["polygon_level_db"]["p95"] <= hi
     html = (out / "report.html").read_text(encoding="utf-8")
     assert "Run report: tiny" in html and ".tmp" not in html
 

@@ -18,8 +18,8 @@
 * ``polygon_level_db`` – mean, median and 95th percentile of ``polygon_level_db`` over
   all lifecycle rows (wheel-steps) [dB re 1 µm].
 * ``top_decile_orders`` – the rows whose ``polygon_level_db`` is at or above the 90th
-  percentile (``threshold_db``, ``rows``): the share of each ``dominant_order`` among them
-  (``"none"``: not self-excited, or uniform), which orders the worst polygons are.
+  percentile (``threshold_db``, ``rows``): the share of each ``dominant_order`` among them,
+  ``"not self-excited"`` (grown on the stable side) or ``"uniform"``.
 * ``confidence_95`` – added by the run (:func:`fleetwear.fleet.metrics.summary_intervals`):
   the Monte Carlo 95 % interval of the reprofilings, replacements, life, level mean and p95
   and share self-excited (a bootstrap over wheel positions), and per diameter band the orders
@@ -254,11 +254,11 @@ def _top_decile_orders(lc) -> dict:
         return {"threshold_db": None, "rows": 0, "share_by_order": {}}
     threshold = float(np.percentile(level[ok], 90))
     sel = ok & (level >= threshold)
-    order = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[sel]
-    keys = np.where(np.isfinite(order), np.nan_to_num(order).astype(np.int64).astype(str), "none")
+    order, se = lc["dominant_order"].to_numpy(dtype=float, na_value=np.nan)[sel], lc["self_excited"].to_numpy(bool)[sel]
+    keys = np.where(np.isfinite(order), np.nan_to_num(order).astype(np.int64).astype(str),
+                    np.where(se, "uniform", "not self-excited"))
     share = pd.Series(keys).value_counts(normalize=True)         # largest share first
-    return {"threshold_db": _num(threshold), "rows": int(sel.sum()),
-            "share_by_order": {str(k): _num(v) for k, v in share.items()}}
+    return {"threshold_db": _num(threshold), "rows": int(sel.sum()), "share_by_order": share.to_dict()}
 
 
 def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config,
