@@ -156,6 +156,23 @@ def test_speeds_clipped():
     assert speed_range_kmh(c) == (1.0, 17.0)                      # 2 km/h +- 3 sd of 5 km/h
 
 
+def test_a_speed_is_held_over_its_distance_whatever_the_step():
+    base = "[fleet]\nwheels = 64\n[maintenance]\ninterval_km = 1e5\n"
+    ten = parse_config(base + "[run]\nstep_km = 10000\n")
+    five = parse_config(base + "[run]\nstep_km = 5000\n")
+    s = sample_fleet(ten)
+    v10 = np.array([draw_step_speeds(ten, s, k) for k in range(4)])
+    v5 = np.array([draw_step_speeds(five, s, k) for k in range(8)])
+    np.testing.assert_array_equal(v5[0::2], v10)                  # the same draw for 10,000 km
+    np.testing.assert_array_equal(v5[1::2], v10)
+    assert np.unique(v10[:, 0]).size == 4                         # a new draw per 10,000 km
+    held = parse_config(base + "[operation]\nspeed_hold_km = 20000\n")
+    v20 = np.array([draw_step_speeds(held, s, k) for k in range(4)])
+    np.testing.assert_array_equal(v20[1], v20[0])
+    with pytest.raises(UserInputError, match="operation.speed_hold_km"):
+        parse_config(base + "[operation]\nspeed_hold_km = -1\n")
+
+
 def test_apportion():
     np.testing.assert_array_equal(apportion([0.7, 0.3], 16), [11, 5])
     np.testing.assert_array_equal(apportion([1 / 3] * 3, 10), [4, 3, 3])

@@ -19,19 +19,14 @@ def test_fine_sweep_resolves_the_subcritical_fold_at_beta2(calibrated):
     assert h and h[0]["kind"] == "subcritical"
 
 
-def test_fleet_statistics_stay_within_their_monte_carlo_interval(tmp_path):
-    """Issue 20 item 7: a dt 1e-4 shorter and the probe x 2 move the summary's statistics and
-    modal orders by less than their own 95 % interval (32 wheels, 40,000 km). A 5,000 km step
-    does too where the speed is fixed; with the speed scatter it redraws each wheel's speed
-    twice as often, which moves the p95 level beyond it (docs/wear.md §5)."""
+def test_fleet_statistics_stay_within_their_monte_carlo_interval():
+    """Issue 20 item 7: a dt 1e-4 shorter, a 5,000 km step (the speeds still held for
+    operation.speed_hold_km) and the probe x 2 move the summary's statistics and modal orders by
+    less than their own 95 % interval (32 wheels, 40,000 km; docs/wear.md §5)."""
     from fleetwear.data import demo_config_path
     from fleetwear.fleet import load_config
     from fleetwear.fleet.numerics_check import check
     res = check(load_config(demo_config_path()).with_overrides(wheels=32, horizon_km=40_000.0))
     assert set(res["variants"]) == {"dt 1e-4 shorter", "step 5,000 km", "probe x 2"}
-    for name in ("dt 1e-4 shorter", "probe x 2"):
-        assert res["variants"][name]["all_inside"], (name, res["variants"][name])
-    fixed = tmp_path / "fixed-speed.toml"
-    fixed.write_text(demo_config_path().read_text().replace("speed_sd_kmh = 3.0", "speed_sd_kmh = 0.0"))
-    res = check(load_config(fixed).with_overrides(wheels=32, horizon_km=40_000.0))
-    assert res["variants"]["step 5,000 km"]["all_inside"], res["variants"]["step 5,000 km"]
+    for name, v in res["variants"].items():
+        assert v["all_inside"], (name, v)

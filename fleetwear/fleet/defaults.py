@@ -117,6 +117,8 @@ DEFAULTS: dict[str, Default] = {d.key: d for d in (
     Default("operation.routes", {DEFAULT_ROUTE_NAME: {"speeds_kmh": [DEFAULT_SPEED_KMH]}},
             "300 km/h is the paper's Table 1 speed; a single speed is a simplification",
             text=f"one route {DEFAULT_ROUTE_NAME!r} at 300 km/h"),
+    Default("operation.speed_hold_km", 10000.0,
+            "distance over which a train keeps one drawn speed; not measured"),
     Default("operation.routes.<route>.speed_sd_kmh", 3.0,
             "scatter of the operating speed around the cruise speed; not measured"),
     Default("maintenance.threshold_orders", [10, 30]),  # dominant orders of the 30,500-wheel survey

@@ -235,7 +235,8 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
 
 
 def _parse_operation(t: dict, used: list, normalise: bool = True) -> OperationSection:
-    _check_keys("operation", t, ("daily_km", "routes", "route_shares"))
+    _check_keys("operation", t, ("daily_km", "routes", "route_shares", "speed_hold_km"))
+    hold = _positive("operation.speed_hold_km", _get(t, "operation.speed_hold_km", used), maximum=MAX_HORIZON_KM)
     daily = parse_distribution(_get(t, "operation.daily_km", used), "operation.daily_km",
                                domain=(0.0, math.inf), domain_text="daily mileages > 0 km",
                                open_low=True, normalise=normalise)
@@ -282,7 +283,7 @@ def _parse_operation(t: dict, used: list, normalise: bool = True) -> OperationSe
     else:
         raise UserInputError("operation.route_shares", None,
                              f"a table of route shares (sum 1) over the routes {', '.join(names)}")
-    return OperationSection(daily_km=daily, routes=tuple(routes), route_shares=route_shares)
+    return OperationSection(daily_km=daily, routes=tuple(routes), route_shares=route_shares, speed_hold_km=hold)
 
 
 def _parse_maintenance(t: dict, fleet: FleetSection, used: list, normalise: bool = True) -> MaintenanceSection:

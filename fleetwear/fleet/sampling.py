@@ -23,6 +23,7 @@ The trainset-level draws are made for the whole fleet (a few thousand trainsets 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -199,7 +200,8 @@ def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample, step: int) 
     """Speed [km/h] of every wheel of ``fleet_sample`` in mileage step ``step`` (float64).
 
     Per trainset: a cruise speed of its route, picked with the route's distance ``shares``
-    (uniform keyed on (trainset, step)), plus normal scatter of ``speed_sd_kmh`` truncated
+    (uniform keyed on (trainset, k), k the ``operation.speed_hold_km`` period the step starts
+    in: the step index itself at the default 10,000 km steps), plus normal scatter of ``speed_sd_kmh`` truncated
     at :data:`SPEED_SCATTER_LIMIT_SD` sd (inverse CDF of a second keyed uniform); clipped to
     >= 1 km/h (:data:`MIN_SPEED_KMH`). All wheels of a trainset get the same speed, in
     whatever shard they are.
@@ -211,7 +213,8 @@ def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample, step: int) 
     routes, seed = config.operation.routes, config.run.seed
     ts = np.unique(fleet_sample.trainset).astype(np.int64)   # only the trainsets needed
     ts_route = fleet_sample.trainset_route[ts]
-    u = uniforms(seed, "speed_cruise", ts, int(step))
+    period = int(math.floor(int(step) * float(config.run.step_km) / float(config.operation.speed_hold_km) + 1e-9))
+    u = uniforms(seed, "speed_cruise", ts, period)
     cruise = np.empty(ts.size)
     sd = np.empty(ts.size)
     for i, r in enumerate(routes):
@@ -222,7 +225,7 @@ def draw_step_speeds(config: FleetConfig, fleet_sample: FleetSample, step: int) 
         cruise[sel] = np.asarray(r.speeds_kmh)[idx]
         sd[sel] = r.speed_sd_kmh
     p_lo = float(ndtr(-SPEED_SCATTER_LIMIT_SD))
-    z = ndtri(p_lo + (1.0 - 2.0 * p_lo) * uniforms(seed, "speed_scatter", ts, int(step)))
+    z = ndtri(p_lo + (1.0 - 2.0 * p_lo) * uniforms(seed, "speed_scatter", ts, period))
     speed = np.maximum(cruise + sd * z, MIN_SPEED_KMH)
     return speed[np.searchsorted(ts, fleet_sample.trainset)]
 

@@ -62,6 +62,9 @@ class OperationSection:
     daily_km: Distribution
     routes: tuple[RouteConfig, ...]
     route_shares: tuple[float, ...]
+    speed_hold_km: float = 10_000.0
+    """Distance over which a trainset keeps its drawn speed [km] (a step starting in the k-th
+    such distance runs at its k-th draw; independent of ``run.step_km``)."""
 
     @property
     def route_names(self) -> tuple[str, ...]:
@@ -222,7 +225,7 @@ class FleetConfig:
                  "load_n": fl.load_n.to_dict(), "damping_ratio": fl.damping_ratio.to_dict()}
         if fl.car_load_n is not None:
             fleet["car_load_n"] = list(fl.car_load_n)
-        operation = {"daily_km": op.daily_km.to_dict(),
+        operation = {"daily_km": op.daily_km.to_dict(), "speed_hold_km": op.speed_hold_km,
                      "route_shares": dict(zip(op.route_names, op.route_shares)),
                      "routes": {r.name: {"speeds_kmh": list(r.speeds_kmh), "shares": list(r.shares),
                                          "speed_sd_kmh": r.speed_sd_kmh} for r in op.routes}}
