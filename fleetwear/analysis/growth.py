@@ -146,7 +146,7 @@ class StepOutcome:
 
     mean_wear_m: np.ndarray       # mean radial wear of the step [m]
     windows: np.ndarray           # dynamics windows simulated (substeps) [-]
-    probes: np.ndarray            # probed profiles simulated beside them (1 per probe, 6 grouped) [-]
+    probes: np.ndarray            # probed profiles simulated beside them (1, or 6 by groups) [-]
     self_excited: np.ndarray
     line_hz: np.ndarray
     locked: np.ndarray
@@ -226,22 +226,23 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
             # the probed profile beside the profile, for the wheels whose gain is due: the first
             # window of a step, and a substep after one whose error was larger than allowed
             fresh = np.flatnonzero(probe_due[act] | ~memory.valid[act])
-            out.probes[act[fresh]] += 1
             probe = probe_coefficients(r[fresh], numerics)
             # a wheel locked in its last window: its wear at order a follows conj(r_{N−a}) and the
             # lock turns order N's phase and amplitude apart, so it is probed by groups (below N,
-            # N, above N), each at δ and iδ (fleetwear.analysis.conjugate.PROBE_GROUPS)
-            quarter = fresh[dyn.locked[fresh] & numerics.conjugate_pairs]
-            at = np.searchsorted(fresh, quarter)
-            out.probes[act[quarter]] += 2 * len(conjugate.PROBE_GROUPS) - 1
+            # N, above N), each at δ and iδ (fleetwear.analysis.conjugate.PROBE_GROUPS); the
+            # others by one probe
+            by_groups = dyn.locked[fresh] & numerics.conjugate_pairs
+            single, grouped = fresh[~by_groups], fresh[by_groups]
             f2 = wheel.rotation_frequency(sub.speed_m_s, sub.diameter_m)
-            n_line = conjugate.pair_orders(dyn.line_hz[quarter], True, f2[quarter])
-            groups = [p for part in conjugate.probe_groups(probe[at], n_line) for p in (part, 1j * part)]
-            padded = np.zeros((fresh.size + len(groups) * quarter.size, coeffs.shape[1]), dtype=complex)
-            padded[:, 1:top] = np.concatenate([probe] + groups)
-            both = np.concatenate([dev, dev[fresh]] + len(groups) * [dev[quarter]]) + np.concatenate(
+            n_line = conjugate.pair_orders(dyn.line_hz[grouped], True, f2[grouped])
+            groups = [p for part in conjugate.probe_groups(probe[by_groups], n_line) for p in (part, 1j * part)]
+            out.probes[act[single]] += 1
+            out.probes[act[grouped]] += len(groups)
+            padded = np.zeros((single.size + len(groups) * grouped.size, coeffs.shape[1]), dtype=complex)
+            padded[:, 1:top] = np.concatenate([probe[~by_groups]] + groups)
+            both = np.concatenate([dev, dev[single]] + len(groups) * [dev[grouped]]) + np.concatenate(
                 [np.zeros_like(dev), from_coefficients(padded, dev.shape[-1])])
-            pick = np.concatenate([np.arange(k), fresh] + len(groups) * [quarter])
+            pick = np.concatenate([np.arange(k), single] + len(groups) * [grouped])
             win = growth_window(engine, params, sub.subset(pick), both, theta[act][pick], model,
                                 numerics, dyn.subset(pick), feedback, line_method)
         else:
@@ -255,15 +256,15 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
         n_left = remaining[act] * per_km
         if loop:
             g, h, pair = memory.gain[act].copy(), memory.conj_gain[act].copy(), memory.pair_order[act].copy()
-            w_probe = win.wear_m[k:k + fresh.size, 1:top]
-            g[fresh], h[fresh], pair[fresh] = loop_gain(r[fresh], w[fresh], w_probe, probe)[0], 0.0, 0
-            if quarter.size:
-                q, base = quarter.size, k + fresh.size
+            w_probe = win.wear_m[k:k + single.size, 1:top]
+            g[single], h[single], pair[single] = loop_gain(r[single], w[single], w_probe, probe[~by_groups])[0], 0.0, 0
+            if grouped.size:
+                q, base = grouped.size, k + single.size
                 wq = [win.wear_m[base + j * q:base + (j + 1) * q, 1:top] for j in range(len(groups))]
-                now = conjugate.pair_orders(win.line_hz[quarter], win.locked[quarter], f2[quarter])
-                pair[quarter] = np.where(now == n_line, n_line, 0)      # H only while the lock holds
-                g[quarter], h[quarter] = conjugate.grouped_gains(
-                    w[quarter], wq, probe[at], n_line, conjugate.partner_index(pair[quarter], top - 1))
+                now = conjugate.pair_orders(win.line_hz[grouped], win.locked[grouped], f2[grouped])
+                pair[grouped] = np.where(now == n_line, n_line, 0)      # H only while the lock holds
+                g[grouped], h[grouped] = conjugate.grouped_gains(
+                    w[grouped], wq, probe[by_groups], n_line, conjugate.partner_index(pair[grouped], top - 1))
             partner = conjugate.partner_index(pair, top - 1)
             s = w - conjugate.wear_rate(r, g, h, 0.0, partner)
             spin = conjugate.line_spin(r, w, pair)
