@@ -64,7 +64,7 @@ CONVERGENCE_ORDERS = (9, 10, 11, 12, 18, 19, 20, 23, 25, 30)
 def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, report_orders=None,
           common: dict | None = None) -> dict:
     """Run every variant on every case; returns ``{variant: {"orders", "amplitude_um",
-    "windows", "profile_turned_error", "order_amplitude_um"}}`` (``profile_turned_error``: for
+    "windows", "order_by_step_um", "profile_turned_error", "order_amplitude_um"}}`` (``profile_turned_error``: for
     the angle-origin variant, the largest difference between its profile turned back and the
     defaults', over the defaults' largest deviation; ``order_amplitude_um``: per case, the
     amplitudes of its ``report_orders``; ``common``: GrowthNumerics fields set in every variant)."""
@@ -80,7 +80,9 @@ def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, re
         h = evolve(params, v, diameter_m=d, numerics=GrowthNumerics(**{**(common or {}), **numerics}), **kw)
         order, amp = h.dominant((10, 40))
         row = {"orders": order.tolist(), "amplitude_um": np.round(amp * 1e6, 3).tolist(),
-               "windows": h.windows.sum(axis=0).tolist()}
+               "windows": h.windows.sum(axis=0).tolist(),
+               # the final dominant order's amplitude after every step, per case
+               "order_by_step_um": np.round(h.order_amplitude_m[:, np.arange(v.size), order].T * 1e6, 3).tolist()}
         if report_orders is not None:
             spectrum = h.order_amplitude_m[-1]
             row["order_amplitude_um"] = [np.round(spectrum[i, list(o)] * 1e6, 3).tolist()
