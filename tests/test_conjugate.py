@@ -69,3 +69,25 @@ def test_a_pair_grows_at_its_eigenvalue():
     grow = conjugate.growth_rates(g, h, partner)
     assert np.isclose(grow[0, 3], -1e-4 + np.sqrt(5e-4 ** 2 - 2e-4 ** 2))
     assert np.isclose(grow[0, 0], -1e-4)
+
+
+def test_the_load_coefficients_of_a_wheel_do_not_depend_on_its_batch():
+    """80 wheels x 257 complex orders is above numpy's 256 KiB elision threshold: an operator on
+    a temporary that large runs in place and rounds apart (docs/wear.md §4), so the window's
+    products are explicit ufunc calls and each wheel's row is the same as on its own."""
+    from fleetwear.analysis.wear_window import load_profile_coefficients, rotate
+    from fleetwear.engine.batch import WheelBatch
+    from fleetwear.presets import DEFAULT_PRESET, load_preset
+    p = load_preset(DEFAULT_PRESET)
+    rng = np.random.default_rng(3)
+    n = 80
+    batch = WheelBatch.from_values(p, speed_kmh=rng.uniform(200, 320, n), load_n=rng.uniform(7e4, 9e4, n),
+                                   damping_ratio=np.full(n, 0.0765), diameter_m=rng.uniform(0.83, 0.92, n))
+    dev = 1e-6 * rng.normal(size=(n, 512))
+    whole = load_profile_coefficients(p, batch, dev)
+    angle = rng.uniform(0.0, 6.0, n)
+    turned = rotate(whole, angle)
+    for i in (0, 37, 79):
+        one = load_profile_coefficients(p, batch.subset([i]), dev[i:i + 1])
+        assert np.array_equal(one[0], whole[i])
+        assert np.array_equal(rotate(one, angle[i:i + 1])[0], turned[i])

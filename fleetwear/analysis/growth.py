@@ -12,7 +12,8 @@ Two growth models (``growth_model``):
   linear loop; ``S_m`` is the part of the wear that does not scale with the profile). On a
   locked wheel the wear is R-linear, ``W = G r + H conj(r_{N−m}) + S``: the pairs (m, N − m)
   and the lock itself are marched together (:mod:`fleetwear.analysis.conjugate`). Each
-  substep is corrected by the next window to the trapezoidal rule.
+  substep is corrected to second order by the departure its next window measures
+  (:func:`ramp_response`).
   An order grows where the wear lands in antiphase with it (Re G < 0), decays where it
   lands in phase. Nothing else sets the phase: the window starts at the wheel's own angle.
 * ``"coherent-bound"``: the upper bound on growth if every revolution's wear landed in
@@ -190,7 +191,8 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
     window is probed by groups at δ and iδ instead, for G and H
     (:func:`~fleetwear.analysis.conjugate.grouped_gains`). Between, it keeps G, H and takes the
     rest ``S = W − G r − H conj(r_p)`` from each window, and with ``numerics.corrected`` takes
-    the window's departure from the last substep's rate back into that substep (trapezoidal). Then :func:`closed_loop_update` over a
+    the window's departure from the last substep's rate back into that substep
+    (:func:`ramp_response`). Then :func:`closed_loop_update` over a
     substep: the first at an operating point as long as :func:`allowed_revolutions` allows,
     the next ones scaled by the error the last one made (:func:`substep_error`), and never so
     long that an order grows more than :data:`MAX_SUBSTEP_GROWTH` (past

@@ -45,7 +45,7 @@ VARIANTS = {
     "tolerances and first-substep limits quartered": (dict(rtol=0.0125, atol_m=0.005e-6, largest_tol=0.0025,
                                                            max_growth_factor=1.06, relevance_m=0.03e-6), {}),
     "no conjugate pairs": (dict(conjugate_pairs=False), {}),
-    "no trapezoidal correction": (dict(corrected=False), {}),
+    "no second-order correction": (dict(corrected=False), {}),
 }
 INVARIANCE_VARIANTS = tuple(VARIANTS)[:8]
 CONVERGENCE_VARIANTS = ("defaults", "step 5,000 km", "shortest window 40 revolutions", "tolerances halved",

@@ -210,21 +210,30 @@ def summary_intervals(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None
     ``level`` bootstrap interval over wheel positions, and per diameter band of
     ``dominant_order_by_diameter_band`` the orders that are modal in at least (1 − level)/2 of
     the resamples (the modal order's interval), ``{"level", "resamples", "metrics", "modal_order_by_diameter_band"}``."""
+    return fleet_intervals(lifecycle_df, events_df, config, daily_km, n_resamples, level)[2]
+
+
+def fleet_intervals(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config, daily_km=None,
+                    n_resamples: int = N_RESAMPLES, level: float = 0.95) -> tuple[dict, dict, dict]:
+    """``(values, modal, intervals)``: the metrics of :func:`metric_values`, the modal order per
+    diameter band (None where none) and :func:`summary_intervals`' dict, from one pass."""
     from .summary import diameter_bands, without_nonfinite_wheels
-    stats = wheel_stats(lifecycle_df, events_df, config, daily_km=daily_km)
+    lc, ev, _ = without_nonfinite_wheels(lifecycle_df, events_df)
+    stats = wheel_stats(lc, ev, config, daily_km=daily_km)
     weights = resample_weights(stats.wheel_ids.size, n_resamples)
     samples = bootstrap(stats, weights)
-    lc, _, _ = without_nonfinite_wheels(lifecycle_df, events_df)
     edges, labels = diameter_bands(float(config.fleet.scrap_diameter_mm), float(config.fleet.new_diameter_mm))
-    modal = modal_orders_by_band(lc, stats.wheel_ids, edges, labels, weights) if len(lc) else {}
+    every = np.vstack([np.ones((1, stats.wheel_ids.size)), weights])      # the run itself, then the resamples
+    modal = modal_orders_by_band(lc, stats.wheel_ids, edges, labels, every) if len(lc) else {}
     tail = 0.5 * (1.0 - level)
     modal_sets = {}
     for lab, m in modal.items():
-        vals, counts = np.unique(m[m > 0], return_counts=True)
-        modal_sets[lab] = [int(v) for v, c in zip(vals, counts) if c >= tail * len(m)]
-    return {"level": level, "resamples": int(n_resamples),
-            "metrics": {k: [_finite(v) for v in interval(samples[k], level)] for k in METRIC_COLUMNS},
-            "modal_order_by_diameter_band": modal_sets}
+        vals, counts = np.unique(m[1:][m[1:] > 0], return_counts=True)
+        modal_sets[lab] = [int(v) for v, c in zip(vals, counts) if c >= tail * (len(m) - 1)]
+    intervals = {"level": level, "resamples": int(n_resamples),
+                 "metrics": {k: [_finite(v) for v in interval(samples[k], level)] for k in METRIC_COLUMNS},
+                 "modal_order_by_diameter_band": modal_sets}
+    return metric_values(stats), {lab: (int(m[0]) or None) for lab, m in modal.items()}, intervals
 
 
 def _finite(x):

@@ -37,35 +37,30 @@ def variants() -> dict:
 
 
 def fleet_statistics(config, dt_s=None, step_km=None, probe=None) -> tuple[dict, dict, dict]:
-    """(metric values, their intervals, modal order per band) of one in-memory run of ``config``."""
+    """(metric values, modal order per band, intervals) of one in-memory run of ``config``
+    (:func:`fleetwear.fleet.metrics.fleet_intervals`)."""
     from ..analysis.growth import GrowthNumerics
     from ..analysis.single import DEFAULT_LINE_METHOD
-    from .metrics import metric_values, summary_intervals, wheel_stats
+    from .metrics import fleet_intervals
     from .shards import run_shard, shard_layout
-    from .summary import summarise
     if step_km is not None:
         config = dataclasses.replace(config, run=dataclasses.replace(config.run, step_km=float(step_km)))
     numerics = GrowthNumerics(revolutions=float(config.run.window_revolutions), **(probe or {}))
     spec = shard_layout(config.fleet.wheels, config.fleet.wheels)[0]
     tables = run_shard(config, None, spec, line_method=DEFAULT_LINE_METHOD, numerics=numerics, dt_s=dt_s)["tables"]
-    lc, ev = tables["lifecycle"].to_pandas(), tables["events"].to_pandas()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        values = metric_values(wheel_stats(lc, ev, config))
-        ci = summary_intervals(lc, ev, config)
-        bands = summarise(lc, ev, config)["dominant_order_by_diameter_band"]
-    modal = {b: (max(c.items(), key=lambda kv: (kv[1], -int(kv[0])))[0] if c else None) for b, c in bands.items()}
-    return values, ci, {b: (int(m) if m is not None else None) for b, m in modal.items()}
+        return fleet_intervals(tables["lifecycle"].to_pandas(), tables["events"].to_pandas(), config)
 
 
 def check(config) -> dict:
     """Every variant of :func:`variants` against the defaults' intervals (see the module docstring)."""
-    values, ci, modal = fleet_statistics(config)
+    values, modal, ci = fleet_statistics(config)
     out = {"wheels": config.fleet.wheels, "horizon_km": config.run.horizon_km,
            "defaults": {k: values[k] for k in CHECKED}, "interval_95": {k: ci["metrics"][k] for k in CHECKED},
            "modal_order": modal, "modal_orders_95": ci["modal_order_by_diameter_band"], "variants": {}}
     for name, kw in variants().items():
-        v, _, m = fleet_statistics(config, **kw)
+        v, m, _ = fleet_statistics(config, **kw)
         inside = {}
         for k in CHECKED:
             lo, hi = ci["metrics"][k]
