@@ -189,6 +189,7 @@ def test_bad_decision_input_writes_nothing(tiny, capsys):
     assert not any((tiny / n).exists() for n in ("x", "y", "z"))
 
 
+@pytest.mark.slow   # 20 s; the Dask path itself is in tests/test_scale_out.py
 def test_trials_run_in_parallel_on_dask_workers(tiny):
     """With workers, TPE asks a batch of trials and the workers run them; each trial's outputs
     are those of the same point run here (the same seed: the same wheels)."""

@@ -249,7 +249,9 @@ def radau_results(request):
     return get
 
 
-@pytest.mark.parametrize("case", list(RADAU_CASES))
+# the literal preset's case is the longest Radau run (18 s): in `make test-slow`
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "literal" else c
+                                  for c in RADAU_CASES])
 def test_taichi_agrees_with_radau(radau_results, taichi_engine, case):
     p, b, s, ref = radau_results(case)
     expected_excited = RADAU_CASES[case][4]

@@ -93,6 +93,7 @@ def test_lost_worker_retries_the_shard_from_its_checkpoint(cfg, reference, clien
     assert_same_rows(reference, out)       # no row lost, none duplicated, the same values
 
 
+@pytest.mark.slow   # 13 s; one JSON object on stdout is also asserted without workers (tests/test_cli_noise.py)
 def test_json_stdout_stays_one_object_with_workers(tmp_path):
     # local workers share the CLI's stdout: their Taichi banners must not land in the JSON
     import json
