@@ -24,12 +24,10 @@ CONFIG = Path(__file__).resolve().parents[1] / "configs" / "crh3-fleet.toml"
 
 
 def run(cfg, wheels, steps, variant=None):
-    from fleetwear.analysis import growth
     from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.fleet.stepper import ShardSimulator
     sim = ShardSimulator(cfg, np.arange(wheels))
     state = sim.initial_state()
-    scale = growth.SUBSTEP_SCALE
     if variant:
         key, value = variant.split("=")
         value = float(value)
@@ -40,17 +38,14 @@ def run(cfg, wheels, steps, variant=None):
         elif key == "kick":
             sim.numerics = replace(sim.numerics, kick_m=value)
         elif key == "substep_scale_max":
-            growth.SUBSTEP_SCALE = (scale[0], value)
+            sim.numerics = replace(sim.numerics, substep_scale=(sim.numerics.substep_scale[0], value))
         else:
             raise SystemExit(f"unknown variant {key!r}")
     rows, t = [], time.perf_counter()
-    try:
-        for s in range(steps):
-            lc = sim.step(state, s).lifecycle
-            rows.append((lc["dominant_order"].filled(-1).copy(), lc["polygon_amplitude_um"].copy(),
-                         lc["windows"].copy()))
-    finally:
-        growth.SUBSTEP_SCALE = scale
+    for s in range(steps):
+        lc = sim.step(state, s).lifecycle
+        rows.append((lc["dominant_order"].filled(-1).copy(), lc["polygon_amplitude_um"].copy(),
+                     lc["windows"].copy()))
     return time.perf_counter() - t, rows
 
 

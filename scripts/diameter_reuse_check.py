@@ -17,7 +17,7 @@ def main() -> int:
     import fleetwear as fw
     fw.init()
     from fleetwear.analysis.polygon_growth import initial_roughness
-    from fleetwear.analysis.wear_window import _kernel_load_profile, load_profile_coefficients
+    from fleetwear.growth.window import _kernel_load_profile, load_profile_coefficients
     from fleetwear.engine.batch import EngineState, WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.presets import DEFAULT_PRESET, load_preset

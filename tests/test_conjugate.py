@@ -1,10 +1,10 @@
-"""The R-linear march of the pairs (fleetwear.analysis.conjugate) against a tight ODE solution,
+"""The R-linear march of the pairs (fleetwear.growth.conjugate) against a tight ODE solution,
 and the two-probe split of a response into its C-linear and conjugate parts."""
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fleetwear.analysis import conjugate
-from fleetwear.analysis.growth import closed_loop_update
+from fleetwear.growth import conjugate
+from fleetwear.growth.march import closed_loop_update
 
 ORDERS = 12
 
@@ -75,7 +75,7 @@ def test_the_load_coefficients_of_a_wheel_do_not_depend_on_its_batch():
     """80 wheels x 257 complex orders is above numpy's 256 KiB elision threshold: an operator on
     a temporary that large runs in place and rounds apart (docs/wear.md §4), so the window's
     products are explicit ufunc calls and each wheel's row is the same as on its own."""
-    from fleetwear.analysis.wear_window import load_profile_coefficients, rotate
+    from fleetwear.growth.window import load_profile_coefficients, rotate
     from fleetwear.engine.batch import WheelBatch
     from fleetwear.presets import DEFAULT_PRESET, load_preset
     p = load_preset(DEFAULT_PRESET)

@@ -422,7 +422,7 @@ def test_spectral_line_matches_the_refined_fit(calibrated):
     # fit on the 20 kHz history of the same wheels (docs/performance.md: within 0.01 Hz)
     from fleetwear.engine.batch import EngineState, WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine
-    from fleetwear.analysis.single import creep_force_line_hz
+    from fleetwear.engine.line import creep_force_line_hz
     from fleetwear.fleet.simulate import LINE_RECORD_EVERY
     batch = WheelBatch.from_values(calibrated, speed_kmh=np.linspace(200, 320, 8))
     engine = TaichiEngine(calibrated)

@@ -5,9 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from fleetwear.analysis import growth, growth_study
-from fleetwear.analysis.growth import (GrowthNumerics, closed_loop_update, from_coefficients, hann_leakage,
-                                       order_coefficients, probe_coefficients, rotate, window_durations_s)
+from fleetwear.analysis import growth_study
+from fleetwear.growth.models import growth_model
+from fleetwear.growth.march import closed_loop_update, probe_coefficients
+from fleetwear.growth.numerics import GrowthNumerics
+from fleetwear.growth.window import from_coefficients, order_coefficients, rotate
+from fleetwear.growth.window_length import DURATION_GRID_BASE_S, hann_leakage, window_durations_s
 from fleetwear.analysis.polygon_growth import evolve
 from fleetwear.cli.main import main
 from fleetwear.physics import wheel
@@ -87,7 +90,7 @@ def test_window_lengths_follow_the_drift():
     # the grid is shared: another speed and diameter choose from the same lengths
     t2 = window_durations_s(np.array([250 / 3.6]), np.array([0.83]), np.array([np.nan]), np.array([True]),
                             np.array([True]), n)
-    grid = growth.DURATION_GRID_BASE_S * n.duration_ratio ** np.arange(60)
+    grid = DURATION_GRID_BASE_S * n.duration_ratio ** np.arange(60)
     assert np.min(np.abs(grid - t2[0])) < 1e-12 and np.min(np.abs(grid - t[0] / f2)) < 1e-12
 
 
@@ -234,5 +237,19 @@ def test_coherent_bound_is_labelled_and_does_not_depend_on_the_origin(calibrated
 
 def test_unknown_growth_model_is_refused():
     from fleetwear.errors import UserInputError
-    with pytest.raises(UserInputError):
-        growth.check_growth_model("phase-lock")
+    with pytest.raises(UserInputError, match="closed-loop, coherent-bound"):
+        growth_model("phase-lock")
+
+
+def test_a_growth_model_is_resolved_once_into_one_object_per_name():
+    from fleetwear.cli.main import build_parser
+    from fleetwear.growth.models import DEFAULT_GROWTH_MODEL, GROWTH_MODELS, ClosedLoop, CoherentBound
+    assert list(GROWTH_MODELS) == ["closed-loop", "coherent-bound"] and DEFAULT_GROWTH_MODEL == "closed-loop"
+    for name, model in GROWTH_MODELS.items():
+        assert growth_model(name) is model and growth_model(model) is model and model.name == name
+    assert ClosedLoop.closed_loop and not CoherentBound.closed_loop
+    assert "prediction" in ClosedLoop.kind and "upper bound" in CoherentBound.kind
+    # the CLI offers exactly the registered names
+    evolve_cmd = build_parser()._subparsers._group_actions[0].choices["evolve"]
+    choices = next(a.choices for a in evolve_cmd._actions if a.dest == "growth_model")
+    assert list(choices) == list(GROWTH_MODELS)

@@ -6,7 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from fleetwear.analysis.growth import GrowthNumerics, WheelDynamics, advance
+from fleetwear.growth.march import advance
+from fleetwear.growth.models import ClosedLoop
+from fleetwear.growth.numerics import GrowthNumerics
+from fleetwear.growth.window import WheelDynamics
 from fleetwear.analysis.polygon_growth import WheelProfiles, evolve, initial_roughness
 from fleetwear.cli.main import main
 from fleetwear.physics import polygon, wear
@@ -30,7 +33,7 @@ def test_wear_never_adds_material_and_diameter_only_shrinks(calibrated):
     batch = WheelBatch.from_values(calibrated, speed_kmh=np.array([300.0]), diameter_m=0.875)
     prof = WheelProfiles(np.array([0.875]), 5.0 * initial_roughness(0, [0], 1.0))
     before = prof.radius_m.copy()
-    advance(TaichiEngine(calibrated), calibrated, batch, prof, np.zeros(1), np.array([10_000.0]), "closed-loop",
+    advance(TaichiEngine(calibrated), calibrated, batch, prof, np.zeros(1), np.array([10_000.0]), ClosedLoop(),
             GrowthNumerics(), WheelDynamics.cold(1))
     assert np.all(prof.radius_m <= before)
     assert prof.diameter_m[0] < 0.875

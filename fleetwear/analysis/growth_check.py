@@ -43,9 +43,9 @@ def _corr(a, b):
 def validate_growth(params, path, speed_kmh: float = 300.0, growth_model=None, revolutions=None) -> GrowthCheck:
     """Run each measured wheel from its first campaign to its later ones and compare (see the
     module docstring); ``params`` a :class:`~fleetwear.presets.WheelRailParameters`."""
-    from .growth import GrowthNumerics
+    from ..growth.models import DEFAULT_GROWTH_MODEL
+    from ..growth.numerics import GrowthNumerics
     from .polygon_growth import N_BINS, WheelProfiles, evolve
-    from .wear_window import DEFAULT_GROWTH_MODEL
     ms = on_model_grid(read_measurements(path), N_BINS)
     by_wheel = {}
     for m in ms:

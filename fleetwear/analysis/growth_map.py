@@ -6,7 +6,7 @@ estimate.
   line f1 and vibration), then the wheel with a small probe profile: ``probe_um`` on the orders
   of one residue class ``m ≡ j (mod groups)`` at a time, so that each order's own response
   ``G_m = (W_m(probe) − W_m(round)) / δ_m`` is measured with its neighbours ``groups`` orders
-  away (:func:`fleetwear.analysis.growth.growth_window`).
+  away (:func:`fleetwear.growth.window.growth_window`).
 * ``method="linear"``: the same gain composed from the model's transfer functions, with no
   time stepping of the wheel: about steady sliding where it is stable
   (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), about the limit cycle (harmonic balance
@@ -25,7 +25,9 @@ import numpy as np
 
 from ..engine.batch import WheelBatch
 from ..physics import loop_gain, stability, wear, wheel
-from .growth import GrowthNumerics, WheelDynamics, from_coefficients, growth_window, probe_phase
+from ..growth.models import ClosedLoop
+from ..growth.numerics import GrowthNumerics
+from ..growth.window import WheelDynamics, from_coefficients, growth_window, probe_phase
 from .polygon_growth import N_BINS
 
 MAP_ORDERS = 60
@@ -239,7 +241,7 @@ def _closed_loop_rates(params, cells: _Cells, n_orders: int, probe_um: float, gr
                                    load_n=cells.load_n, damping_ratio=cells.damping_ratio)
     round_dev = np.zeros((n, k))
     # 1. round wheels: their line and vibration start the probe windows warm, of the right length
-    scout = growth_window(engine, params, batch, round_dev, np.zeros(n), "closed-loop", numerics)
+    scout = growth_window(engine, params, batch, round_dev, np.zeros(n), ClosedLoop(), numerics)
     dyn = WheelDynamics.cold(n)
     dyn.take(np.arange(n), scout, numerics.kick_m)
     # 2. the round wheel again (the reference) and one probe per residue class, side by side
@@ -253,7 +255,7 @@ def _closed_loop_rates(params, cells: _Cells, n_orders: int, probe_um: float, gr
         probes.append(from_coefficients(c, k))
     times = len(probes)
     big = batch.subset(np.tile(np.arange(n), times))
-    win = growth_window(engine, params, big, np.concatenate(probes), np.zeros(n * times), "closed-loop",
+    win = growth_window(engine, params, big, np.concatenate(probes), np.zeros(n * times), ClosedLoop(),
                         numerics, dyn.tile(times))
     w = win.wear_m.reshape(times, n, -1)
     rate = np.zeros((n, n_orders), dtype=complex)
@@ -312,7 +314,7 @@ def lock_threshold_um(params, order: int, detuning_hz, amplitudes_um, diameter_m
 
     def round_wheels(speeds):
         b = WheelBatch.from_values(params, speed_m_s=speeds, diameter_m=d)
-        return b, growth_window(engine, params, b, np.zeros((det.size, k)), np.zeros(det.size), "closed-loop",
+        return b, growth_window(engine, params, b, np.zeros((det.size, k)), np.zeros(det.size), ClosedLoop(),
                                 numerics)
 
     batch, scout = round_wheels(speeds_m_s)
@@ -325,7 +327,7 @@ def lock_threshold_um(params, order: int, detuning_hz, amplitudes_um, diameter_m
     dyn.take(np.arange(det.size), scout, numerics.kick_m)
     big = batch.subset(np.repeat(np.arange(det.size), amps.size))
     prof = np.tile(1e-6 * amps[:, None] * np.cos(order * th)[None, :], (det.size, 1))
-    win = growth_window(engine, params, big, prof, np.zeros(big.n_wheels), "closed-loop", numerics,
+    win = growth_window(engine, params, big, prof, np.zeros(big.n_wheels), ClosedLoop(), numerics,
                         dyn.subset(np.repeat(np.arange(det.size), amps.size)))
     on = (_locked_order(win.locked, win.line_hz, np.repeat(f2, amps.size)) == order).reshape(det.size, amps.size)
     measured = np.where(on.any(axis=1), amps[np.argmax(on, axis=1)], np.nan)

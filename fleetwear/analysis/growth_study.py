@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 
-from .growth import GrowthNumerics
+from ..growth.numerics import GrowthNumerics
 
 #: issue 10's two invariance cases, then the Fig. 10 and Table 1 wheels and the paper's
 #: "finally uniform" speeds, (speed [km/h], diameter [m])
@@ -68,7 +68,7 @@ def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, re
     the angle-origin variant, the largest difference between its profile turned back and the
     defaults', over the defaults' largest deviation; ``order_amplitude_um``: per case, the
     amplitudes of its ``report_orders``; ``common``: GrowthNumerics fields set in every variant)."""
-    from .growth import from_coefficients, order_coefficients, rotate
+    from ..growth.window import from_coefficients, order_coefficients, rotate
     from .polygon_growth import evolve
     v = np.array([c[0] for c in cases])
     d = np.array([c[1] for c in cases])

@@ -143,7 +143,7 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
     from matplotlib.figure import Figure
     from ..physics.polygon import order_level_db
     from ..plots.polar import plot_polar_profile
-    from .growth import GrowthNumerics
+    from ..growth.numerics import GrowthNumerics
     from .polygon_growth import evolve
     cases = [(27, 920), (36, 920), (198, 920), (234, 920), (252, 920), (270, 920), (288, 920),
              (308, 920), (324, 920), (342, 920), (300, 915), (300, 875), (300, 830)]

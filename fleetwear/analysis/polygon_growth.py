@@ -1,9 +1,9 @@
 """The wheel's out-of-round profile over mileage: one or a few wheels at fixed operating points.
 
-:func:`evolve` runs the growth models of :mod:`fleetwear.analysis.growth` over a distance in
+:func:`evolve` runs the growth models of :mod:`fleetwear.growth.models` over a distance in
 mileage steps; it is what ``fleetwear evolve``, ``simulate --distance-km``, ``validate`` and the
 paper's Fig. 10b-i run, and a fleet run steps its wheels through the same
-:func:`~fleetwear.analysis.growth.advance`. Every wheel starts from a keyed random roughness
+:func:`~fleetwear.growth.march.advance`. Every wheel starts from a keyed random roughness
 (:func:`initial_roughness`), as if just reprofiled: growth needs a seed. See ``docs/wear.md``.
 """
 from __future__ import annotations
@@ -16,8 +16,11 @@ from ..engine.batch import WheelBatch
 from ..errors import UserInputError
 from ..physics import polygon
 from ..streams import uniforms
-from .growth import (DEFAULT_GROWTH_MODEL, MAX_MARCHED_ORDER, GrowthNumerics, SubstepMemory, WheelDynamics,
-                     advance, check_growth_model, from_coefficients, order_coefficients, rotate)
+from ..growth import models
+from ..growth.march import SubstepMemory
+from ..growth.models import DEFAULT_GROWTH_MODEL
+from ..growth.numerics import GrowthNumerics
+from ..growth.window import MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, order_coefficients, rotate
 
 N_BINS = 512  # profile resolution: 512 points round the wheel, 5.6 mm at 920 mm (docs/wear.md)
 #: rms of the roughness a wheel starts from when none is given [µm] (the fleet's default
@@ -176,8 +179,8 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
         (scalars or arrays; the preset's defaults where None)
     distance_km, step_km : distance [km] in steps of ``step_km`` (the last may be shorter); a
         step is what a fleet run reports, the closed loop subdivides it as it needs
-    growth_model : ``"closed-loop"`` or ``"coherent-bound"`` (:mod:`fleetwear.analysis.growth`)
-    numerics : :class:`~fleetwear.analysis.growth.GrowthNumerics` (window, spin-up, kick, ...)
+    growth_model : a name of :data:`fleetwear.growth.models.GROWTH_MODELS` or a model
+    numerics : :class:`~fleetwear.growth.numerics.GrowthNumerics` (window, spin-up, kick, ...)
     profiles : start profiles; by default :func:`initial_roughness` of ``roughness_um`` µm rms,
         keyed on ``seed`` and ``wheel_ids`` (default 0, 1, ...)
     origin_rad : where the wheel-fixed angle origin lies, measured from the material point at
@@ -187,7 +190,7 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
     feedback : the profile acts on the contact load (closed loop; False: no profile feedback)
     """
     from ..engine.taichi_engine import default_engine
-    check_growth_model(growth_model)
+    model = models.growth_model(growth_model)
     numerics = numerics or GrowthNumerics()
     engine = engine or default_engine(params)
     batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=load_n, damping_ratio=damping_ratio,
@@ -214,8 +217,8 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
     done = 0.0
     for k in range(n_steps):
         km = min(step_km, distance_km - done)
-        step = advance(engine, params, batch, profiles, theta, np.full(n, km), growth_model, numerics,
-                       dynamics, feedback=feedback, line_method=line_method, memory=memory)
+        step = model.advance(engine, params, batch, profiles, theta, np.full(n, km), numerics, dynamics,
+                             feedback=feedback, line_method=line_method, memory=memory)
         done += km
         hist["amp"].append(polygon.order_spectrum(profiles.deviation_m))
         hist["d"].append(profiles.diameter_m.copy())
@@ -225,5 +228,5 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
     distances = np.minimum(step_km * np.arange(1, n_steps + 1), distance_km)
     return GrowthHistory(distances, np.array(hist["amp"]), np.array(hist["d"]), np.array(hist["ex"]),
                          np.array(hist["f"]), np.array(hist["lock"]), np.array(hist["win"]),
-                         growth_model, profiles,
+                         model.name, profiles,
                          extra={"mean_wear_m": np.array(hist["wear"]), "theta_rad": theta})

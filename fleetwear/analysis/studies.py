@@ -271,10 +271,10 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
            roughness_um=1.0, seed=0, feedback=True, _keep_profile=False) -> EvolveResult:
     """One wheel through ``distance_km``: its polygon grown by the wear-dynamics loop
     (:func:`fleetwear.analysis.polygon_growth.evolve`); ``None`` leaves a numerical option at
-    :class:`~fleetwear.analysis.growth.GrowthNumerics`' default."""
-    from .growth import GrowthNumerics
+    :class:`~fleetwear.growth.numerics.GrowthNumerics`' default."""
+    from ..growth.models import DEFAULT_GROWTH_MODEL
+    from ..growth.numerics import GrowthNumerics
     from .polygon_growth import evolve as grow
-    from .wear_window import DEFAULT_GROWTH_MODEL
     params = preset_params(preset, wear_law)
     speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
                                                        damping_ratio, kd, nd)
@@ -324,9 +324,9 @@ def validate(preset=DEFAULT_PRESET, field=None, *, revolutions=20.0, distance_km
     frequency (within :data:`FIELD_FREQUENCY_TOLERANCE`). ``field``: a field CSV
     (:func:`fleetwear.io.field.read_field_cases`; default: Dong & Cao 2022, Table 1)."""
     from ..io.field import DEFAULT_FIELD_FILE, read_field_cases
-    from .growth import GrowthNumerics
+    from ..growth.models import DEFAULT_GROWTH_MODEL
+    from ..growth.numerics import GrowthNumerics
     from .polygon_growth import evolve as grow
-    from .wear_window import DEFAULT_GROWTH_MODEL
     params = preset_params(preset, wear_law)
     field_file = str(DEFAULT_FIELD_FILE) if field is None else str(field)
     cases = read_field_cases(field_file)

@@ -99,7 +99,10 @@ def closed_loop_rows(params, distance_km=100_000.0, step_km=10_000.0, repeats=3)
     from ..engine.batch import WheelBatch
     from ..engine.taichi_engine import default_engine
     from ..physics import polygon, wheel
-    from .growth import GrowthNumerics, SubstepMemory, WheelDynamics, advance, growth_window
+    from ..growth.march import SubstepMemory, advance
+    from ..growth.models import ClosedLoop
+    from ..growth.numerics import GrowthNumerics
+    from ..growth.window import WheelDynamics, growth_window
     from .polygon_growth import N_BINS, WheelProfiles, initial_roughness
     ref = REFERENCE
     steps = int(round(distance_km / step_km))
@@ -126,12 +129,12 @@ def closed_loop_rows(params, distance_km=100_000.0, step_km=10_000.0, repeats=3)
     for k in range(steps):
         batch = WheelBatch.from_values(params, speed_kmh=speeds[k], load_n=loads, damping_ratio=xis,
                                        diameter_m=profiles.diameter_m.copy())
-        advance(engine, params, batch, profiles, theta, np.full(n, step_km), "closed-loop", numerics, dynamics,
+        advance(engine, params, batch, profiles, theta, np.full(n, step_km), ClosedLoop(), numerics, dynamics,
                 memory=SubstepMemory.empty(n))
     order, amp = polygon.dominant_order(profiles.deviation_m, BAND)
     batch = WheelBatch.from_values(params, speed_kmh=speeds[-1], load_n=loads, damping_ratio=xis,
                                    diameter_m=profiles.diameter_m.copy())
-    last = growth_window(engine, params, batch, profiles.deviation_m, theta, "closed-loop", numerics, dynamics)
+    last = growth_window(engine, params, batch, profiles.deviation_m, theta, ClosedLoop(), numerics, dynamics)
     reversal = (wheel.lateral_slip_speed(batch.speed_m_s, params.slip_ratio)
                 / (2 * np.pi * 580.0))                       # Vb/ω at the mode [m]
     rows = []

@@ -8,7 +8,7 @@ from .common import alternate, best_wall_and_cpu, rounded, timed_fleet
 from .peers import amplitude_error
 
 #: angle bins of the wear benchmark: the wear-measure bins the growth model uses
-#: (``analysis.growth.FORCE_BINS``; the profile itself has 512 points), each of the first 2
+#: (``growth.window.FORCE_BINS``; the profile itself has 512 points), each of the first 2
 #: revolutions apart, as the coherent bound runs them
 WEAR_BINS = 256
 WEAR_SLOTS = 2

@@ -17,7 +17,10 @@ def fleet_step_cost(params, engine, n_wheels, say=None, step_km=10_000.0, warm_s
     scheme of the earlier phase-locked estimator (the coherent bound's window run cold) [s of
     wall and CPU time per wheel-step], on ``n_wheels`` rough wheels already ``warm_steps``
     steps into their life (the first step of a wheel starts cold and costs more)."""
-    from ..analysis.growth import GrowthNumerics, WheelDynamics, advance, growth_window
+    from ..growth.march import advance
+    from ..growth.models import ClosedLoop, CoherentBound
+    from ..growth.numerics import GrowthNumerics
+    from ..growth.window import WheelDynamics, growth_window
     from ..analysis.polygon_growth import WheelProfiles, initial_roughness
     from ..engine.batch import WheelBatch
     rng = np.random.default_rng(0)
@@ -28,13 +31,13 @@ def fleet_step_cost(params, engine, n_wheels, say=None, step_km=10_000.0, warm_s
     theta, dyn, numerics = np.zeros(n_wheels), WheelDynamics.cold(n_wheels), GrowthNumerics()
     km = np.full(n_wheels, step_km)
     for _ in range(warm_steps):
-        advance(engine, params, batch, prof, theta, km, "closed-loop", numerics, dyn)
-    growth_window(engine, params, batch, prof.deviation_m, theta, "coherent-bound", numerics)  # compile
+        advance(engine, params, batch, prof, theta, km, ClosedLoop(), numerics, dyn)
+    growth_window(engine, params, batch, prof.deviation_m, theta, CoherentBound(), numerics)  # compile
     t, c = time.perf_counter(), time.process_time()
-    out = advance(engine, params, batch, prof, theta, km, "closed-loop", numerics, dyn)
+    out = advance(engine, params, batch, prof, theta, km, ClosedLoop(), numerics, dyn)
     loop = (time.perf_counter() - t, time.process_time() - c)
     t, c = time.perf_counter(), time.process_time()
-    growth_window(engine, params, batch, prof.deviation_m, theta, "coherent-bound", numerics)
+    growth_window(engine, params, batch, prof.deviation_m, theta, CoherentBound(), numerics)
     one = (time.perf_counter() - t, time.process_time() - c)
     res = {"wheels": int(n_wheels), "step_km": step_km, "warm_steps": warm_steps,
            "closed_loop_s_per_wheel_step": rounded(loop[0] / n_wheels),

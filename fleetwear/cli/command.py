@@ -47,8 +47,8 @@ def add_wear_law(p) -> None:
 
 
 def add_growth_model(p, help_: str = "closed-loop (the prediction) or coherent-bound (the upper bound)") -> None:
-    from ..analysis.wear_window import DEFAULT_GROWTH_MODEL, GROWTH_MODELS
-    p.add_argument("--growth-model", choices=GROWTH_MODELS, default=DEFAULT_GROWTH_MODEL, help=help_)
+    from ..growth.models import DEFAULT_GROWTH_MODEL, GROWTH_MODELS
+    p.add_argument("--growth-model", choices=list(GROWTH_MODELS), default=DEFAULT_GROWTH_MODEL, help=help_)
 
 
 def add_wheel(p) -> None:

@@ -17,7 +17,7 @@ at, resuming it gives exactly the rows of an uninterrupted run.
 
 What a checkpoint holds (one ``.npz`` per shard): the wheels' diameters and radius
 deviations, their contact angles and lateral vibration states (a window starts where the
-wheel's last one ended: :func:`fleetwear.analysis.growth.advance`), total distance and
+wheel's last one ended: :func:`fleetwear.growth.march.advance`), total distance and
 distance since reprofiling, the non-finite flags and ``next_step``. Nothing else is
 needed: the random numbers are keyed on (seed, wheel, step) (:mod:`fleetwear.streams`),
 so the RNG state *is* the step index.
@@ -82,8 +82,8 @@ class ShardState:
     since_reprofile_km: np.ndarray
     nonfinite: np.ndarray         # bool: the wheel's state went NaN/inf and is frozen
     theta_rad: np.ndarray         # contact angle in the wheel-fixed frame
-    dynamics: object              # fleetwear.analysis.growth.WheelDynamics
-    memory: object                # fleetwear.analysis.growth.SubstepMemory (valid while the speed stays)
+    dynamics: object              # fleetwear.growth.window.WheelDynamics
+    memory: object                # fleetwear.growth.march.SubstepMemory (valid while the speed stays)
     speed_kmh: np.ndarray         # the last step's speed (NaN before the first)
 
     ARRAYS = ("diameter_m", "deviation_m", "distance_km", "since_reprofile_km", "nonfinite", "theta_rad",
@@ -125,7 +125,8 @@ def load_checkpoint(run_dir, shard: int, wheel_id, fingerprint: str) -> ShardSta
                              "a checkpoint of this run's config (start again with --force)")
     if not np.array_equal(d["wheel_id"], np.asarray(wheel_id, dtype=np.int32)):
         raise UserInputError(str(path), "a checkpoint of other wheels", "this shard's wheels")
-    from ..analysis.growth import SubstepMemory, WheelDynamics
+    from ..growth.march import SubstepMemory
+    from ..growth.window import WheelDynamics
     dyn = WheelDynamics(*(d[f"dynamics.{f}"] for f in WheelDynamics.FIELDS))
     mem = SubstepMemory(*(d[f"memory.{f}"] for f in SubstepMemory.FIELDS))
     return ShardState(next_step=int(d["next_step"]), dynamics=dyn, memory=mem,

@@ -26,7 +26,7 @@ This module gathers the public names of the modules the config is made of:
 from ..physics.wheel import DIAMETER_RANGE_MM
 from .defaults import (ASSUMED_DEFAULTS, DEFAULT_CARS_PER_TRAINSET, DEFAULT_CHECKPOINT_EVERY,
                        DEFAULT_ROUTE_NAME, DEFAULT_SPEED_KMH, DEFAULT_WHEELS_PER_CAR, DEFAULTS,
-                       GROWTH_MODEL_KINDS, MAX_ORDER, OVERRIDE_KEYS, SHARE_TOLERANCE, AssumedDefault,
+                       MAX_ORDER, OVERRIDE_KEYS, SHARE_TOLERANCE, AssumedDefault,
                        Default)
 from .distributions import DISTRIBUTIONS, Distribution, parse_distribution
 from .loader import config_from_dict, load_config, parse_config
@@ -36,7 +36,7 @@ from .schema import (FleetConfig, FleetSection, MaintenanceSection, OperationSec
 __all__ = [
     "ASSUMED_DEFAULTS", "DEFAULTS", "DEFAULT_CARS_PER_TRAINSET", "DEFAULT_CHECKPOINT_EVERY",
     "DEFAULT_ROUTE_NAME", "DEFAULT_SPEED_KMH", "DEFAULT_WHEELS_PER_CAR", "DIAMETER_RANGE_MM",
-    "DISTRIBUTIONS", "GROWTH_MODEL_KINDS", "MAX_ORDER", "OVERRIDE_KEYS", "SHARE_TOLERANCE",
+    "DISTRIBUTIONS", "MAX_ORDER", "OVERRIDE_KEYS", "SHARE_TOLERANCE",
     "AssumedDefault", "Default", "Distribution", "FleetConfig", "FleetSection",
     "MaintenanceSection", "OperationSection", "PhysicsSection", "RouteConfig", "RunSection",
     "config_from_dict", "load_config", "parse_config", "parse_distribution",

@@ -16,11 +16,6 @@ from typing import Any
 from ..io.schema import N_ORDER_LEVELS
 from ..presets import DEFAULT_PRESET
 
-GROWTH_MODEL_KINDS = {
-    "closed-loop": "prediction: the profile feeds the contact load, growth and decay from the loop's phase",
-    "coherent-bound": "upper bound: every revolution's wear taken to land in antiphase with the profile",
-}
-"""What each ``physics.growth_model`` is, as the Parquet metadata, the summary and the report label it."""
 
 SHARE_TOLERANCE = 1e-6
 """Shares (route speed shares, route assignment shares, choice shares) must sum to 1 within this."""
@@ -86,7 +81,7 @@ def _normal_around(mean: float) -> dict:
 
 
 def _default_growth_model() -> str:
-    from ..analysis.growth import DEFAULT_GROWTH_MODEL  # the engine is imported only when needed
+    from ..growth.models import DEFAULT_GROWTH_MODEL
     return DEFAULT_GROWTH_MODEL
 
 
@@ -132,7 +127,7 @@ DEFAULTS: dict[str, Default] = {d.key: d for d in (
     Default("physics.preset", DEFAULT_PRESET),
     Default("physics.overrides", {}),
     Default("physics.contact_feedback", True),
-    Default("physics.growth_model", _default_growth_model, text="analysis.growth.DEFAULT_GROWTH_MODEL"),
+    Default("physics.growth_model", _default_growth_model, text="growth.models.DEFAULT_GROWTH_MODEL"),
     Default("run.horizon_km", 600000.0,
             "simulated mileage: a run-length choice (a few minutes for 1000 wheels)"),
     Default("run.step_km", 10000.0,

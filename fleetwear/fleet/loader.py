@@ -160,7 +160,7 @@ def _parse_physics(t: dict, base_dir: Path, used: list, embedded: bool = False) 
             fld = exc.where.split(": ", 1)[-1]
             raise UserInputError(f"physics.overrides.{fld}", exc.value, exc.expected) from None
     feedback = _bool("physics.contact_feedback", _get(t, "physics.contact_feedback", used))
-    from ..analysis.growth import GROWTH_MODELS
+    from ..growth.models import GROWTH_MODELS
     model = _str("physics.growth_model", _get(t, "physics.growth_model", used), nonempty=True)
     if model not in GROWTH_MODELS:
         hint = difflib.get_close_matches(model, GROWTH_MODELS, n=1)

@@ -26,8 +26,8 @@ CHECKED = ("reprofilings_per_million_km", "mean_life_km", "polygon_level_mean_db
 
 def variants() -> dict:
     """name: keyword arguments of :func:`fleet_statistics` (a change that should not matter)."""
-    from ..analysis.growth import GrowthNumerics
     from ..engine.base import DEFAULT_DT_S
+    from ..growth.numerics import GrowthNumerics
     base = GrowthNumerics()
     return {
         "dt 1e-4 shorter": {"dt_s": DEFAULT_DT_S * (1.0 - 1e-4)},
@@ -39,8 +39,8 @@ def variants() -> dict:
 def fleet_statistics(config, dt_s=None, step_km=None, probe=None) -> tuple[dict, dict, dict]:
     """(metric values, modal order per band, intervals) of one in-memory run of ``config``
     (:func:`fleetwear.fleet.metrics.fleet_intervals`)."""
-    from ..analysis.growth import GrowthNumerics
-    from ..analysis.single import DEFAULT_LINE_METHOD
+    from ..engine.line import DEFAULT_LINE_METHOD
+    from ..growth.numerics import GrowthNumerics
     from .metrics import fleet_intervals
     from .shards import run_shard, shard_layout
     if step_km is not None:

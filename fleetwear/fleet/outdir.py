@@ -6,7 +6,7 @@ import dataclasses
 import os
 from pathlib import Path
 
-from ..analysis.single import DEFAULT_LINE_METHOD
+from ..engine.line import DEFAULT_LINE_METHOD
 from ..errors import UserInputError
 from ..io.paths import check_writable
 from . import checkpoint as ck

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from ..errors import UserInputError
 from ..presets import WheelRailParameters
 from .checks import _int, _positive
-from .defaults import DEFAULT_CHECKPOINT_EVERY, GROWTH_MODEL_KINDS, MAX_HORIZON_KM, MAX_SEED, MAX_WHEELS
+from ..growth.models import DEFAULT_GROWTH_MODEL, growth_model
+from .defaults import DEFAULT_CHECKPOINT_EVERY, MAX_HORIZON_KM, MAX_SEED, MAX_WHEELS
 from .distributions import Distribution
 
 
@@ -97,9 +98,9 @@ class PhysicsSection:
     overrides: tuple[tuple[str, float | str], ...]
     contact_feedback: bool
     parameters: WheelRailParameters
-    growth_model: str = "closed-loop"
-    """``"closed-loop"`` (the profile feeds the load; :mod:`fleetwear.analysis.growth`) or
-    ``"coherent-bound"`` (the upper bound of phase-locked growth)."""
+    growth_model: str = DEFAULT_GROWTH_MODEL
+    """A name of :data:`fleetwear.growth.models.GROWTH_MODELS`: ``"closed-loop"`` (the profile
+    feeds the load) or ``"coherent-bound"`` (the upper bound of phase-locked growth)."""
 
 
 @dataclass(frozen=True)
@@ -196,7 +197,7 @@ class FleetConfig:
             "fleetwear.overrides": json.dumps(dict(self.overrides)),
             "fleetwear.preset": self.physics.parameters.name,
             "fleetwear.growth_model": self.physics.growth_model,
-            "fleetwear.growth_model_kind": GROWTH_MODEL_KINDS[self.physics.growth_model],
+            "fleetwear.growth_model_kind": growth_model(self.physics.growth_model).kind,
         }
 
     def to_dict(self) -> dict:

@@ -134,7 +134,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     when the first shard of the process builds its engine. ``on_step(1)`` is called after
     every step (a progress bar). ``initial``: measured starting profiles by wheel id
     (:class:`fleetwear.io.measured.Measurement`); the shard takes those of its wheels.
-    ``numerics`` (:class:`~fleetwear.analysis.growth.GrowthNumerics`) and ``dt_s`` replace the
+    ``numerics`` (:class:`~fleetwear.growth.numerics.GrowthNumerics`) and ``dt_s`` replace the
     march's numerics and the engine's step (studies of the numerics, :mod:`fleetwear.fleet.numerics_check`).
     """
     import pyarrow as pa

@@ -5,7 +5,7 @@ each of the ``run.n_steps`` mileage steps of ``run.step_km``:
 
 1. draws the trains' speeds (:func:`~fleetwear.fleet.sampling.draw_step_speeds`);
 2. marches every wheel of the shard over the step
-   (:func:`fleetwear.analysis.growth.advance`, ``physics.growth_model``): dynamics
+   (:func:`fleetwear.growth.march.advance`, ``physics.growth_model``): dynamics
    windows on a :class:`~fleetwear.engine.taichi_engine.TaichiEngine`, each starting where
    the wheel's last one ended (its contact angle and vibration, carried in the checkpoint),
    with the wheel's own profile acting on its contact load (``physics.contact_feedback``),
@@ -92,7 +92,7 @@ import numpy as np
 import pyarrow as pa
 
 from .._version import __version__
-from ..analysis.single import DEFAULT_LINE_METHOD, check_line_method
+from ..engine.line import DEFAULT_LINE_METHOD, check_line_method
 from ..errors import UserInputError
 from ..io.field import read_field_cases
 from ..io.parquet import full_dictionaries
@@ -269,7 +269,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         Assert every step that the diameter and r(θ) did not grow (costs two copies of the
         profiles per step).
     line_method : {"refined", "spectral"}
-        How f1 (``frequency_hz``) is measured, see :data:`fleetwear.analysis.single.LINE_METHODS`.
+        How f1 (``frequency_hz``) is measured, see :data:`fleetwear.engine.line.LINE_METHODS`.
     initial_profiles : dict, optional
         Measured starting profiles by wheel id (:class:`fleetwear.io.measured.Measurement`,
         ``--initial-profiles``): those wheels start from their measured diameter and profile

@@ -13,10 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.growth import GrowthNumerics, SubstepMemory, WheelDynamics, advance
 from ..analysis.polygon_growth import N_BINS, WheelProfiles
-from ..analysis.single import DEFAULT_LINE_METHOD, check_line_method
 from ..engine.batch import WheelBatch
+from ..engine.line import DEFAULT_LINE_METHOD, check_line_method
+from ..growth.march import SubstepMemory
+from ..growth.models import growth_model
+from ..growth.numerics import GrowthNumerics
+from ..growth.window import WheelDynamics
 from ..io.schema import N_ORDER_LEVELS, EventCode
 from ..physics import polygon
 from .checkpoint import ShardState
@@ -74,7 +77,7 @@ class _Advanced:
     profiles: WheelProfiles
     speed_kmh: np.ndarray
     km: float
-    out: object          # analysis.growth.AdvanceResult
+    out: object          # growth.march.StepOutcome
     wear_m: np.ndarray
 
 
@@ -87,8 +90,8 @@ class ShardSimulator:
     wheel_id : (n,) int array
         The shard's wheels. Their rows do not depend on which other wheels are simulated
         with them: draws are keyed on the wheel (:mod:`fleetwear.streams`) and every
-        wheel's windows are its own (:func:`fleetwear.analysis.growth.growth_window`).
-    line_method : see :data:`fleetwear.analysis.single.LINE_METHODS`
+        wheel's windows are its own (:func:`fleetwear.growth.window.growth_window`).
+    line_method : see :data:`fleetwear.engine.line.LINE_METHODS`
     numerics, dt_s : the march's numerics and the engine's step (None: the config's and the defaults)
     """
 
@@ -100,6 +103,7 @@ class ShardSimulator:
         self.wheel_id = np.asarray(wheel_id, dtype=np.int32)
         self.sample = sample_fleet(config, self.wheel_id)
         self.params = config.physics.parameters
+        self.model = growth_model(config.physics.growth_model)
         self.engine, self.threads = taichi_engine(self.params, config.run.threads, dt_s)
         self.n_bins = N_BINS
         self.n_orders = min(MAX_ORDER, N_ORDER_LEVELS)
@@ -155,9 +159,8 @@ class ShardSimulator:
         # the step control keeps what it learnt while the operating point stays (a route at one speed)
         state.memory.valid &= speed_kmh == state.speed_kmh
         state.speed_kmh = np.asarray(speed_kmh, dtype=float).copy()
-        out = advance(self.engine, params, batch, profiles, state.theta_rad,
-                      np.where(state.nonfinite, 0.0, km), config.physics.growth_model, self.numerics,
-                      state.dynamics, feedback=config.physics.contact_feedback,
+        out = self.model.advance(self.engine, params, batch, profiles, state.theta_rad,
+                                 np.where(state.nonfinite, 0.0, km), self.numerics, state.dynamics, feedback=config.physics.contact_feedback,
                       line_method=self.line_method, memory=state.memory)
         if STEP_HOOK is not None:
             STEP_HOOK(step, self.wheel_id, profiles)

@@ -329,11 +329,11 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         basis = {"wheels": 0, "fully_observed": 0, "fleet_rate_mm_per_100000_km": None,
                  "daily_km_source": None}
 
-    from .config import GROWTH_MODEL_KINDS
+    from ..growth.models import growth_model
     return {
         "config_name": config.name,
         "growth_model": config.physics.growth_model,
-        "growth_model_kind": GROWTH_MODEL_KINDS[config.physics.growth_model],
+        "growth_model_kind": growth_model(config.physics.growth_model).kind,
         "wheels": n_wheels,
         "horizon_km": _num(horizon),
         "reprofilings_per_wheel_per_million_km": _num(n_reprofile / fleet_mkm) if fleet_mkm else None,

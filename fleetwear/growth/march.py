@@ -1,6 +1,6 @@
 """Polygon growth over mileage: a dynamics window per wheel, then the profile is marched.
 
-Two growth models (``growth_model``):
+Two growth models (:mod:`fleetwear.growth.models`):
 
 * ``"closed-loop"`` (the default): the wheel's profile feeds its contact load through the
   vertical dynamics (:func:`fleetwear.physics.vertical.dynamic_load_profile`), the load the
@@ -11,7 +11,7 @@ Two growth models (``growth_model``):
   ``r_m ← r_m e^(−G_m n) − S_m (1 − e^(−G_m n))/G_m`` over n revolutions (exact for a
   linear loop; ``S_m`` is the part of the wear that does not scale with the profile). On a
   locked wheel the wear is R-linear, ``W = G r + H conj(r_{N−m}) + S``: the pairs (m, N − m)
-  and the lock itself are marched together (:mod:`fleetwear.analysis.conjugate`). Each
+  and the lock itself are marched together (:mod:`fleetwear.growth.conjugate`). Each
   substep is corrected to second order by the departure its next window measures
   (:func:`ramp_response`).
   An order grows where the wear lands in antiphase with it (Re G < 0), decays where it
@@ -36,10 +36,9 @@ import numpy as np
 from ..engine.batch import WheelBatch
 from ..physics import wear, wheel
 from . import conjugate
-from .wear_window import (DEFAULT_GROWTH_MODEL, DURATION_GRID_BASE_S, FORCE_BINS, GROWTH_MODELS,  # noqa: F401
-                          LOCK_TOLERANCE_HZ, MAX_MARCHED_ORDER, GrowthNumerics, GrowthWindow, WheelDynamics,
-                          check_growth_model, from_coefficients, growth_window, hann_leakage, order_coefficients,
-                          probe_phase, rotate, window_durations_s)
+from .numerics import GrowthNumerics
+from .window import (MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, growth_window, order_coefficients,
+                     probe_phase)
 
 
 def probe_coefficients(r, numerics: GrowthNumerics) -> np.ndarray:
@@ -86,16 +85,12 @@ def allowed_revolutions(r, grow, s, numerics: GrowthNumerics) -> np.ndarray:
     return np.minimum(by_gain, by_rest).min(axis=1)
 
 
-#: no order grows by more than this in any substep, whatever the error control proposes
-MAX_SUBSTEP_GROWTH = 4.0
-
-
 def safe_revolutions(grow, numerics: GrowthNumerics) -> np.ndarray:
-    """Largest substep [rev] in which no order grows by more than :data:`MAX_SUBSTEP_GROWTH`
+    """Largest substep [rev] in which no order grows by more than ``numerics.max_substep_growth``
     (``grow`` [1/rev] per order, as for :func:`allowed_revolutions`)."""
     grow = grow.max(axis=1)
     with np.errstate(divide="ignore"):
-        return np.where(grow > 0, np.log(MAX_SUBSTEP_GROWTH) / grow, np.inf)
+        return np.where(grow > 0, np.log(numerics.max_substep_growth) / grow, np.inf)
 
 
 def substep_error(r, d, n_prev, numerics: GrowthNumerics) -> np.ndarray:
@@ -130,10 +125,6 @@ def rate_departure(r, w, memory: "SubstepMemory", act, orders: int) -> np.ndarra
                                    conjugate.partner_index(memory.pair_order[act], orders))
 
 
-#: the next substep after an error estimate: ``h (0.9 / √err)`` within these factors
-SUBSTEP_SCALE = (0.3, 2.0)
-
-
 def coherent_bound_update(r, w, n):
     """``|r_m| ← |r_m| + |w_m| n`` at the phase of r_m (the bound; a zero order takes w's phase)."""
     amp = np.abs(r)
@@ -163,7 +154,7 @@ class SubstepMemory:
     rest: np.ndarray
     revolutions: np.ndarray
     valid: np.ndarray
-    conj_gain: np.ndarray         # H of W = G r + H conj(r_p) + S (fleetwear.analysis.conjugate)
+    conj_gain: np.ndarray         # H of W = G r + H conj(r_p) + S (fleetwear.growth.conjugate)
     pair_order: np.ndarray        # N of the locked line whose pairs N − a, a carry H (0: none)
 
     FIELDS = ("gain", "rest", "revolutions", "valid", "conj_gain", "pair_order")
@@ -175,10 +166,11 @@ class SubstepMemory:
                    np.zeros(n, dtype=np.int64))
 
 
-def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km, model: str,
+def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km, model,
             numerics: GrowthNumerics, dynamics: WheelDynamics | None = None, feedback: bool = True,
             line_method: str = "spectral", memory: SubstepMemory | None = None) -> StepOutcome:
-    """March every wheel of ``batch`` over ``distance_km`` (n,) [km] at its operating point.
+    """March every wheel of ``batch`` over ``distance_km`` (n,) [km] at its operating point, by
+    ``model`` (a :class:`~fleetwear.growth.models.GrowthModel`).
 
     ``profiles`` (:class:`~fleetwear.analysis.polygon_growth.WheelProfiles`), the contact
     angles ``theta_rad`` (n,) and the vibration ``dynamics`` are updated in place: a window
@@ -189,13 +181,13 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
     :func:`probe_coefficients`), for every order's own gain G (:func:`loop_gain`), at the first
     window of a step and after a substep whose error was too large; a wheel locked in its last
     window is probed by groups at δ and iδ instead, for G and H
-    (:func:`~fleetwear.analysis.conjugate.grouped_gains`). Between, it keeps G, H and takes the
+    (:func:`~fleetwear.growth.conjugate.grouped_gains`). Between, it keeps G, H and takes the
     rest ``S = W − G r − H conj(r_p)`` from each window, and with ``numerics.corrected`` takes
     the window's departure from the last substep's rate back into that substep
     (:func:`ramp_response`). Then :func:`closed_loop_update` over a
     substep: the first at an operating point as long as :func:`allowed_revolutions` allows,
     the next ones scaled by the error the last one made (:func:`substep_error`), and never so
-    long that an order grows more than :data:`MAX_SUBSTEP_GROWTH` (past
+    long that an order grows more than ``numerics.max_substep_growth`` (past
     ``numerics.max_windows`` that is the only limit). ``memory`` carries that control from one
     call to the next
     while the operating point stays (:func:`~fleetwear.analysis.polygon_growth.evolve`); a fleet
@@ -203,8 +195,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
     update: it is linear in the distance. Wear never adds material: r(θ) only decreases (eq. 3
     of Dong & Cao 2022).
     """
-    check_growth_model(model)
-    loop = model == "closed-loop"
+    loop = model.closed_loop
     n = batch.n_wheels
     dynamics = dynamics if dynamics is not None else WheelDynamics.cold(n)
     memory = memory if memory is not None else SubstepMemory.empty(n)
@@ -231,7 +222,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
             probe = probe_coefficients(r[fresh], numerics)
             # a wheel locked in its last window: its wear at order a follows conj(r_{N−a}) and the
             # lock turns order N's phase and amplitude apart, so it is probed by groups (below N,
-            # N, above N), each at δ and iδ (fleetwear.analysis.conjugate.PROBE_GROUPS); the
+            # N, above N), each at δ and iδ (fleetwear.growth.conjugate.PROBE_GROUPS); the
             # others by one probe
             by_groups = dyn.locked[fresh] & numerics.conjugate_pairs
             single, grouped = fresh[~by_groups], fresh[by_groups]
@@ -277,7 +268,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
             err = substep_error(r, depart, memory.revolutions[act], numerics)
             probe_due[act] = valid & (err > 1.0)
             with np.errstate(divide="ignore"):
-                scale = np.clip(0.9 / np.sqrt(err), *SUBSTEP_SCALE)
+                scale = np.clip(0.9 / np.sqrt(err), *numerics.substep_scale)
             safe = safe_revolutions(grow, numerics)
             n_sub = np.minimum(np.where(valid, memory.revolutions[act] * scale, first), safe)
             # past max_windows the error control stops refining; the growth limit still holds

@@ -1,11 +1,11 @@
-"""One dynamics window per wheel, and what it tells the growth march (:mod:`fleetwear.analysis.growth`).
+"""One dynamics window per wheel, and what it tells the growth march (:mod:`fleetwear.growth.march`).
 
 A wheel carries its profile, its contact angle θ and its lateral vibration from one window to
 the next (:class:`WheelDynamics`). :func:`growth_window` simulates each wheel from there in a
 local frame whose angle 0 is θ (the wheel-fixed load is turned into it spectrally and the wear
 turned back, so the angle origin cannot enter a result), bins the wear measure by angle with a
 Hann taper over a window whose length follows the wheel's drifting line
-(:func:`fleetwear.analysis.window_length.window_durations_s`), and returns the wear per revolution of every order fixed to the
+(:func:`fleetwear.growth.window_length.window_durations_s`), and returns the wear per revolution of every order fixed to the
 wheel. See ``docs/wear.md``.
 """
 from __future__ import annotations
@@ -17,98 +17,15 @@ import numpy as np
 from ..engine.batch import EngineState, WheelBatch
 from ..errors import UserInputError
 from ..physics import stability, vertical, wear, wheel
-from .window_length import (DURATION_GRID_BASE_S, HARMONIC_WEIGHTS, LOCK_TOLERANCE_HZ,  # noqa: F401
-                            hann_leakage, window_durations_s)
+from .numerics import GrowthNumerics
+from .window_length import HARMONIC_WEIGHTS, LOCK_TOLERANCE_HZ, window_durations_s
 
-GROWTH_MODELS = ("closed-loop", "coherent-bound")
-DEFAULT_GROWTH_MODEL = "closed-loop"
 #: wheel-angle bins of the wear measure in the kernel: orders up to 127 are measured
 FORCE_BINS = 256
 #: highest order whose wear is measured and marched (below the bins' Nyquist order)
 MAX_MARCHED_ORDER = FORCE_BINS // 2 - 1
 #: points of the load profile handed to the kernel (linear interpolation between them)
 LOAD_PROFILE_POINTS = 1024
-
-
-@dataclass(frozen=True)
-class GrowthNumerics:
-    """The numerical choices of the march; none may change a result beyond its tolerance
-    (``tests/test_growth.py``: invariance and convergence; ``docs/wear.md``).
-
-    Attributes
-    ----------
-    revolutions : shortest measured window, in turns of the wheel [-]
-    max_revolutions : longest measured window [-] (a wheel whose line drifts slowly, or one
-        starting cold, whose line is not known yet); None: 8 × ``revolutions``
-    beat_leakage : the window is lengthened on a geometric grid of durations (ratio
-        ``duration_ratio``) until the Hann leakage of the wheel's drifting line (its beat with
-        the nearest order, measured in the last window) is at most this fraction [-]
-    spinup_s : simulated before the measured window from steady sliding + ``kick_m`` (a cold
-        start: a wheel's first window, or one whose vibration had died out) [s]
-    warm_spinup_s : simulated before the measured window from the state the wheel's last
-        window ended in (a warm start) [s]
-    kick_m : lateral displacement that starts a cold spin-up [m]
-    probe_m, probe_fraction : the probe window adds ``max(probe_m, probe_fraction |r_m|)`` [m]
-        to every marched order at a fixed phase; its response gives each order's own gain
-    max_growth_factor : in the first substep at an operating point an order may grow at most
-        this much ...
-    relevance_m : ... unless it stays below this amplitude [m] (a small order's growth is
-        linear in its amplitude until it becomes relevant)
-    rtol, atol_m, largest_tol : the local error of a substep, estimated from how far the next
-        window's wear departs from the gain and rest of the last (:func:`substep_error`), is
-        kept at ``atol_m + rtol |r_m| + largest_tol max_k |r_k|`` per order [-, m, -] (a small
-        order is resolved relative to the polygon that dominates); the next substep is scaled
-        accordingly
-    corrected : the next window's departure d is also taken back into the substep just made as a
-        rate that changed linearly over it (:func:`~fleetwear.analysis.growth.ramp_response`: n d / 2
-        for a slow order, the trapezoidal rule; d / G for a stiff one): second order in the substep
-    conjugate_pairs : a wheel locked in its last window is probed by groups at δ and iδ and its
-        pairs (a, N − a) are marched R-linearly (:mod:`fleetwear.analysis.conjugate`); off: one
-        probe, one complex gain per order
-    max_windows : windows per wheel and mileage step after which the error control stops
-        refining (the substeps then only keep every order's growth within
-        :data:`MAX_SUBSTEP_GROWTH`)
-    aligned_revolutions : revolutions binned apart for the coherent bound
-    record_every : steps between the force samples of the line estimate
-    """
-
-    revolutions: float = 20.0
-    max_revolutions: float | None = None
-    beat_leakage: float = 0.01
-    duration_ratio: float = 1.25
-    spinup_s: float = 0.2
-    warm_spinup_s: float = 0.05
-    kick_m: float = 1e-7
-    probe_m: float = 0.02e-6
-    probe_fraction: float = 0.1
-    max_growth_factor: float = 1.25
-    relevance_m: float = 0.12e-6
-    rtol: float = 0.05
-    atol_m: float = 0.02e-6
-    largest_tol: float = 0.01
-    corrected: bool = True
-    conjugate_pairs: bool = True
-    max_windows: int = 32
-    aligned_revolutions: int = 2
-    record_every: int = 16
-
-    def __post_init__(self):
-        if self.max_revolutions is None:
-            object.__setattr__(self, "max_revolutions", 8.0 * self.revolutions)
-        if not (self.max_revolutions >= self.revolutions and self.duration_ratio > 1):
-            raise UserInputError("max_revolutions / duration_ratio", (self.max_revolutions, self.duration_ratio),
-                                 "max_revolutions >= revolutions and a duration ratio > 1")
-        for name in ("revolutions", "beat_leakage", "spinup_s", "warm_spinup_s", "kick_m", "probe_m", "probe_fraction",
-                     "relevance_m", "rtol", "atol_m"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise UserInputError(name, v, "a finite number > 0")
-        if not self.max_growth_factor > 1:
-            raise UserInputError("max_growth_factor", self.max_growth_factor, "a number > 1")
-        if int(self.max_windows) < 1 or int(self.aligned_revolutions) < 2 or int(self.record_every) < 1:
-            raise UserInputError("max_windows / aligned_revolutions / record_every",
-                                 (self.max_windows, self.aligned_revolutions, self.record_every),
-                                 "integers >= 1, >= 2, >= 1")
 
 
 @dataclass
@@ -159,12 +76,6 @@ class WheelDynamics:
         amp = window.amplitude_m[:k]
         self.warm[idx] = np.isfinite(amp) & (amp >= kick_m)
         self.line_hz[idx], self.locked[idx] = window.line_hz[:k], window.locked[:k]
-
-
-def check_growth_model(model: str) -> str:
-    if model not in GROWTH_MODELS:
-        raise UserInputError("growth_model", model, f"one of {', '.join(GROWTH_MODELS)}")
-    return model
 
 
 def probe_phase(orders) -> np.ndarray:
@@ -291,7 +202,7 @@ def _spun_up(engine, params, quiet: WheelBatch, load, dynamics: WheelDynamics | 
     return out
 
 
-def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, model: str,
+def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, model,
                   numerics: GrowthNumerics, dynamics: WheelDynamics | None = None, feedback: bool = True,
                   line_method: str = "spectral") -> GrowthWindow:
     """Simulate one window per wheel, starting at the wheel's contact angle ``theta_rad`` (n,)
@@ -304,8 +215,7 @@ def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, mod
     and phase-aligned. Wheels of equal window length and start (warm or cold) run together;
     no wheel's result depends on the others.
     """
-    check_growth_model(model)
-    loop = model == "closed-loop"
+    loop = model.closed_loop
     n = batch.n_wheels
     dynamics = dynamics if dynamics is not None else WheelDynamics.cold(n)
     theta = np.broadcast_to(np.asarray(theta_rad, dtype=float), (n,))
@@ -344,7 +254,7 @@ def _run_group(engine, params, quiet, coeffs, load, start, theta, duration_s, lo
     The kernel works in a local frame whose angle 0 is the wheel's angle ``theta`` at the
     spin-up start: the load profile ``load`` is turned into it, the wear turned back. The
     coherent bound's revolution slots count from the window's start, so its frame restarts there."""
-    from .single import creep_force_line_hz
+    from ..engine.line import creep_force_line_hz
     shift = np.zeros(quiet.n_wheels) if loop else start.theta_rad.copy()
     start.theta_rad = start.theta_rad - shift
     frame = theta + shift

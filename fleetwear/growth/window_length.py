@@ -1,5 +1,5 @@
 """The length of each wheel's measured window (:func:`window_durations_s`), for
-:func:`fleetwear.analysis.wear_window.growth_window`.
+:func:`fleetwear.growth.window.growth_window`.
 
 All wheels choose from one geometric grid of durations, so that wheels of similar needs share
 an engine call whatever their speed and diameter. A wheel's window is lengthened on that grid
@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics import wheel
+from .numerics import GrowthNumerics
 
 
 #: a creep-force line within this of a multiple of f2 is locked to the wheel [Hz]
@@ -37,7 +38,7 @@ HARMONIC_WEIGHTS = (1.0, 0.3)
 DURATION_GRID_BASE_S = 0.05
 
 
-def window_durations_s(speed_m_s, diameter_m, line_hz, locked, unstable, numerics: "GrowthNumerics") -> np.ndarray:  # noqa: F821  (wear_window imports this module)
+def window_durations_s(speed_m_s, diameter_m, line_hz, locked, unstable, numerics: GrowthNumerics) -> np.ndarray:
     """Measured-window length of each wheel [s], from one grid ``T_0 ratio^j`` for all wheels.
 
     The shortest allowed is ``T_min``, ``revolutions`` turns of the wheel. A wheel whose last

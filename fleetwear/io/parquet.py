@@ -51,7 +51,7 @@ state went NaN/inf; its measured columns are NaN from then on, ``frequency_hz`` 
 ``dominant_order`` null), ``locked`` bool (the step's last window: the self-excited line
 sat on a multiple of the rotation frequency), ``windows`` int16 (dynamics windows the step
 took: the closed loop subdivides a step where the profile changes fast;
-:mod:`fleetwear.analysis.growth`).
+:mod:`fleetwear.growth.march`).
 
 events: ``wheel_id`` int32, ``step`` int32, ``distance_km`` float64, ``event`` dictionary,
 ``diameter_before_mm``, ``diameter_after_mm``, ``polygon_level_db`` float64, ``reason``

@@ -24,7 +24,7 @@ composed in the frequency domain, with no time stepping. An order-m radius devia
 Marched as ``dr_m/dn = −W_m`` (n revolutions), the order's loop gain is ``G_m = δw_m / r_m``
 [1/rev]: it grows where ``Re G_m < 0`` (the wear lands in antiphase with the profile).
 This is the quantity the closed loop measures with its probe windows (``G = (W′ − W)/δ``,
-``fleetwear.analysis.growth.loop_gain``); the two agree on the stable side
+``fleetwear.growth.march.loop_gain``); the two agree on the stable side
 (``tests/test_loop_gain.py``). Where steady sliding is unstable (past the Hopf point) the wheel
 sits on a limit cycle and this linearisation does not describe it.
 

@@ -1,0 +1,70 @@
+"""The growth models, one class each behind one interface (:class:`GrowthModel`), registered by
+name in :data:`GROWTH_MODELS`. A config's or a caller's name is resolved once, by
+:func:`growth_model`, into the object that the march, the windows and the labels then use."""
+from __future__ import annotations
+
+from typing import ClassVar
+
+from ..errors import UserInputError
+from . import march
+
+
+class GrowthModel:
+    """How a wheel's polygon grows over a mileage step.
+
+    Attributes
+    ----------
+    name : the key of :data:`GROWTH_MODELS` (``physics.growth_model`` of a config)
+    kind : what the model is, as the Parquet metadata, the summary and the report label it
+    closed_loop : the profile feeds the contact load, and the march measures each order's own gain
+        (probes, step control); False: one window and one linear update per step
+    """
+
+    name: ClassVar[str]
+    kind: ClassVar[str]
+    closed_loop: ClassVar[bool]
+
+    def advance(self, engine, params, batch, profiles, theta_rad, distance_km, numerics, dynamics=None,
+                feedback: bool = True, line_method: str = "spectral", memory=None):
+        """March the wheels over ``distance_km`` (:func:`fleetwear.growth.march.advance`)."""
+        return march.advance(engine, params, batch, profiles, theta_rad, distance_km, self, numerics, dynamics,
+                       feedback=feedback, line_method=line_method, memory=memory)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class ClosedLoop(GrowthModel):
+    """The prediction: the profile feeds the contact load through the vertical dynamics, growth and
+    decay follow from the phase of the wear the loop returns (``docs/wear.md`` §1-§5)."""
+
+    name = "closed-loop"
+    kind = "prediction: the profile feeds the contact load, growth and decay from the loop's phase"
+    closed_loop = True
+
+
+class CoherentBound(GrowthModel):
+    """The upper bound: every revolution's wear of the round wheel taken to land in antiphase with
+    the profile (``docs/wear.md`` §7); not a prediction."""
+
+    name = "coherent-bound"
+    kind = "upper bound: every revolution's wear taken to land in antiphase with the profile"
+    closed_loop = False
+
+
+GROWTH_MODELS: dict[str, GrowthModel] = {m.name: m for m in (ClosedLoop(), CoherentBound())}
+"""Every growth model, by name."""
+
+DEFAULT_GROWTH_MODEL = ClosedLoop.name
+"""The model a config or a call gets when it names none."""
+
+
+def growth_model(model) -> GrowthModel:
+    """The :class:`GrowthModel` named ``model`` (a model is returned as it is); an unknown name is
+    a one-line :class:`~fleetwear.errors.UserInputError`."""
+    if isinstance(model, GrowthModel):
+        return model
+    try:
+        return GROWTH_MODELS[model]
+    except (KeyError, TypeError):
+        raise UserInputError("growth_model", model, f"one of {', '.join(GROWTH_MODELS)}") from None
