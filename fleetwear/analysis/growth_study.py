@@ -114,15 +114,25 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default=DEFAULT_PRESET)
     ap.add_argument("--no-conjugate-pairs", action="store_true",
                     help="every variant with GrowthNumerics(conjugate_pairs=False): one complex gain per order")
+    ap.add_argument("--tolerances-halved", action="store_true",
+                    help="convergence: every variant with the tolerances halved (as if that were the default)")
+    ap.add_argument("--case", default=None, metavar="KMH/MM",
+                    help="convergence: only this case of CONVERGENCE_CASES, e.g. 198/920")
     args = ap.parse_args(argv)
     p = load_preset(args.preset)
+    common = {**({"conjugate_pairs": False} if args.no_conjugate_pairs else {}),
+              **(TOLERANCES_HALVED if args.tolerances_halved else {})}
+    cases = CONVERGENCE_CASES
+    if args.case is not None:
+        cases = tuple(c for c in CONVERGENCE_CASES if f"{c[0]:g}/{1e3 * c[1]:g}" == args.case)
+        if not cases:
+            ap.error(f"--case {args.case}: one of {', '.join(f'{c[0]:g}/{1e3 * c[1]:g}' for c in CONVERGENCE_CASES)}")
     with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
         if args.table == "invariance":
             res = study(p, INVARIANCE_CASES)
         elif args.table == "convergence":
-            res = study(p, CONVERGENCE_CASES, CONVERGENCE_VARIANTS,
-                        report_orders=[CONVERGENCE_ORDERS] * len(CONVERGENCE_CASES),
-                        common={"conjugate_pairs": False} if args.no_conjugate_pairs else None)
+            res = study(p, cases, CONVERGENCE_VARIANTS, report_orders=[CONVERGENCE_ORDERS] * len(cases),
+                        common=common or None)
         elif args.table == "pairs":
             res = study(p, PAIR_CASES, PAIR_VARIANTS, report_orders=PAIR_ORDERS)
         else:
