@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..growth import models
 from ..physics import stability
 from .bifurcation import sweep
 from .single import force_spectrum, simulate
@@ -134,7 +135,7 @@ def reproduce(params, out_dir, only=None, wear_options=None, progress: bool = Fa
 
 
 def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20.0,
-            growth_model="closed-loop", aligned_revolutions=2):
+            growth_model=models.DEFAULT_GROWTH_MODEL, aligned_revolutions=2):
     """Circumferential wear shapes (Fig. 10b-i) and the Table 1 wheels, grown by ``growth_model``
     from the same keyed roughness (1 µm rms, seed 0, wheel ids 0..12) over ``distance_km``: the
     dominant order (band 10-40) and its level (``docs/wear.md``).
@@ -176,7 +177,7 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
                            + f", {order_level_db(amp[i]):.1f} dB")
     for ax in axes.flat[len(cases):]:
         ax.set_visible(False)
-    kind = "closed loop" if growth_model == "closed-loop" else "coherent bound (an upper bound)"
+    kind = "closed loop" if models.growth_model(growth_model).closed_loop else "coherent bound (an upper bound)"
     fig.suptitle(f"Wear shapes after {distance_km:,.0f} km ({kind}, {params.wear_law} wear law), "
                  f"one common scale")
     fig.savefig(out / "fig10bi_wear_shapes.png", dpi=70)

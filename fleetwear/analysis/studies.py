@@ -16,6 +16,7 @@ import numpy as np
 
 from .._record import Record
 from ..errors import UserInputError, require_nonnegative, require_positive
+from ..growth import models
 from ..io.field import DIAMETER_RANGE_MM
 from ..io.paths import check_writable
 from ..physics import polygon, wheel
@@ -308,8 +309,9 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
     from .polygon_growth import order_reason
     f2 = wheel.rotation_frequency(speed_kmh / 3.6, hist.diameter_m[-1, 0])
     out["reason"] = order_reason(out["dominant_order"], hist.frequency_hz[-1, 0] / f2, bool(hist.self_excited[-1, 0]))
-    if hist.growth_model == "coherent-bound":
-        out["note"] = "an upper bound: every revolution's wear taken to land in antiphase with the profile"
+    model = models.growth_model(hist.growth_model)
+    if not model.closed_loop:
+        out["note"] = f"an {model.kind}"
     if not _keep_profile:
         return EvolveResult(out)
     r = _Grown(out)
