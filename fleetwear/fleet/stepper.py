@@ -160,8 +160,9 @@ class ShardSimulator:
         state.memory.valid &= speed_kmh == state.speed_kmh
         state.speed_kmh = np.asarray(speed_kmh, dtype=float).copy()
         out = self.model.advance(self.engine, params, batch, profiles, state.theta_rad,
-                                 np.where(state.nonfinite, 0.0, km), self.numerics, state.dynamics, feedback=config.physics.contact_feedback,
-                      line_method=self.line_method, memory=state.memory)
+                                 np.where(state.nonfinite, 0.0, km), self.numerics, state.dynamics,
+                                 feedback=config.physics.contact_feedback, line_method=self.line_method,
+                                 memory=state.memory)
         if STEP_HOOK is not None:
             STEP_HOOK(step, self.wheel_id, profiles)
         return _Advanced(profiles, speed_kmh, km, out, out.mean_wear_m)

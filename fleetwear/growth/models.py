@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+from ..engine.line import DEFAULT_LINE_METHOD
 from ..errors import UserInputError
 from . import march
 
@@ -25,7 +26,7 @@ class GrowthModel:
     closed_loop: ClassVar[bool]
 
     def advance(self, engine, params, batch, profiles, theta_rad, distance_km, numerics, dynamics=None,
-                feedback: bool = True, line_method: str = "spectral", memory=None):
+                feedback: bool = True, line_method: str = DEFAULT_LINE_METHOD, memory=None):
         """March the wheels over ``distance_km`` (:func:`fleetwear.growth.march.advance`)."""
         return march.advance(engine, params, batch, profiles, theta_rad, distance_km, self, numerics, dynamics,
                        feedback=feedback, line_method=line_method, memory=memory)
