@@ -94,7 +94,7 @@ def describing_growth(params, speed_kmh, diameter_m, order, amplitudes_um=DESCRI
         win = growth_window(engine, params, batch, dev, np.zeros(a.size), ClosedLoop(), numerics, dyn)
         dyn.take(np.arange(a.size), win, numerics.kick_m)
     per = 1e4 * wear.revolutions_per_km(diameter_m)
-    growth = -np.real(win.wear_m[:, order] / a) * per * a * 1e6
+    growth = -np.real(win.wear_m[:, order]) * per * 1e6     # the profile's phase is 0: Re W is the radial part
     return growth, win.locked.copy(), win.line_hz.copy()
 
 
