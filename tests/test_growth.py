@@ -243,11 +243,11 @@ def test_unknown_growth_model_is_refused():
 
 def test_a_growth_model_is_resolved_once_into_one_object_per_name():
     from fleetwear.cli.main import build_parser
-    from fleetwear.growth.models import DEFAULT_GROWTH_MODEL, GROWTH_MODELS, ClosedLoop, CoherentBound
-    assert list(GROWTH_MODELS) == ["closed-loop", "coherent-bound"] and DEFAULT_GROWTH_MODEL == "closed-loop"
+    from fleetwear.growth.models import DEFAULT_GROWTH_MODEL, GROWTH_MODELS, ClosedLoop, CoherentBound, Reduced
+    assert list(GROWTH_MODELS) == ["closed-loop", "coherent-bound", "reduced"] and DEFAULT_GROWTH_MODEL == "closed-loop"
     for name, model in GROWTH_MODELS.items():
         assert growth_model(name) is model and growth_model(model) is model and model.name == name
-    assert ClosedLoop.closed_loop and not CoherentBound.closed_loop
+    assert ClosedLoop.closed_loop and not CoherentBound.closed_loop and not Reduced.closed_loop
     assert "prediction" in ClosedLoop.kind and "upper bound" in CoherentBound.kind
     # the CLI offers exactly the registered names
     evolve_cmd = build_parser()._subparsers._group_actions[0].choices["evolve"]

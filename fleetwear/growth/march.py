@@ -132,6 +132,21 @@ def coherent_bound_update(r, w, n):
     return r + unit * np.abs(w) * np.asarray(n, dtype=float)[:, None]
 
 
+def wear_profiles(profiles, index, coeffs, uniform_wear_m) -> np.ndarray:
+    """Put the marched coefficients ``coeffs`` (k, bins/2 + 1) and the uniform radial wear
+    ``uniform_wear_m`` (k,) [m] into wheels ``index`` of ``profiles``, in place; returns the mean
+    radial wear [m]. Wear never adds material: r(θ) only decreases (eq. 3 of Dong & Cao 2022)."""
+    dev = profiles.deviation_m[index]
+    radius = 0.5 * profiles.diameter_m[index]
+    coeffs[:, 0] = 0.0
+    new = (radius - uniform_wear_m)[:, None] + from_coefficients(coeffs, dev.shape[-1])
+    new = np.minimum(new, radius[:, None] + dev)
+    mean = new.mean(axis=1)
+    profiles.diameter_m[index] = 2.0 * mean
+    profiles.deviation_m[index] = new - mean[:, None]
+    return radius - mean
+
+
 @dataclass
 class StepOutcome:
     """What :func:`advance` reports per wheel for a mileage step (the last window's verdicts)."""
@@ -285,15 +300,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
         else:
             n_sub = n_left
             coeffs[:, 1:top] = coherent_bound_update(r, w, n_sub)
-        coeffs[:, 0] = 0.0
-        old = 0.5 * sub.diameter_m[:, None] + dev
-        new = (0.5 * sub.diameter_m - win.wear_m[:k, 0].real * n_sub)[:, None] \
-            + from_coefficients(coeffs, dev.shape[-1])
-        new = np.minimum(new, old)                     # eq. 3: wear only removes material
-        mean = new.mean(axis=1)
-        out.mean_wear_m[act] += 0.5 * sub.diameter_m - mean
-        profiles.diameter_m[act] = 2.0 * mean
-        profiles.deviation_m[act] = new - mean[:, None]
+        out.mean_wear_m[act] += wear_profiles(profiles, act, coeffs, win.wear_m[:k, 0].real * n_sub)
         theta[act] = np.mod(theta[act] + win.end_state.theta_rad[:k], 2.0 * np.pi)   # where the window ended
         dynamics.take(act, win, numerics.kick_m)
         remaining[act] = np.where(n_sub >= n_left, 0.0, remaining[act] - n_sub / per_km)

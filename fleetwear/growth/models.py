@@ -7,7 +7,7 @@ from typing import ClassVar
 
 from ..engine.line import DEFAULT_LINE_METHOD
 from ..errors import UserInputError
-from . import march
+from . import march, reduced
 
 
 class GrowthModel:
@@ -53,7 +53,35 @@ class CoherentBound(GrowthModel):
     closed_loop = False
 
 
-GROWTH_MODELS: dict[str, GrowthModel] = {m.name: m for m in (ClosedLoop(), CoherentBound())}
+class Reduced(GrowthModel):
+    """The reduced-order model: every order marched with gains tabulated per operating cell, the
+    orders next to the line by the closed loop's describing function; no window per wheel-step
+    (:mod:`fleetwear.growth.reduced`, ``docs/wear.md`` §12)."""
+
+    name = "reduced"
+    kind = "reduced-order: tabulated linear gains and the locked order's describing function, no pairs"
+    closed_loop = False
+
+    def __init__(self, grid: reduced.ReducedGrid | None = None, substeps: int = reduced.SUBSTEPS):
+        self.grid = grid or reduced.ReducedGrid()
+        self.substeps = substeps
+        self._tables: dict = {}
+
+    def tables(self, params) -> reduced.ReducedTables:
+        """The cell tables of ``params`` (one object per parameter set, built on demand)."""
+        key = reduced.cell_key(params, self.grid, ())
+        if key not in self._tables:
+            self._tables[key] = reduced.ReducedTables(params, self.grid)
+        return self._tables[key]
+
+    def advance(self, engine, params, batch, profiles, theta_rad, distance_km, numerics, dynamics=None,
+                feedback: bool = True, line_method: str = DEFAULT_LINE_METHOD, memory=None):
+        """March the wheels over ``distance_km`` (:func:`fleetwear.growth.reduced.advance`); the
+        contact angle, the dynamics and the step memory are not used (no window is run)."""
+        return reduced.advance(self.tables(params), batch, profiles, distance_km, engine, self.substeps)
+
+
+GROWTH_MODELS: dict[str, GrowthModel] = {m.name: m for m in (ClosedLoop(), CoherentBound(), Reduced())}
 """Every growth model, by name."""
 
 DEFAULT_GROWTH_MODEL = ClosedLoop.name
