@@ -39,7 +39,7 @@ def model(cache, params):
 def test_a_wheel_on_a_lattice_node_builds_one_cell_and_the_cache_gives_it_back(model, params):
     t = model.tables(params)
     assert t.built == 1 and len(t.cells) == 1
-    again = reduced.ReducedTables(params)          # a new object reads the cell from the cache
+    again = reduced.ReducedTables(params, t.reference)      # a new object reads the cell from the cache
     wt = again.at(WheelBatch.from_values(params, speed_kmh=[NODE_KMH], diameter_m=[0.92]))
     assert again.built == 0
     cell = next(iter(t.cells.values()))
@@ -49,7 +49,8 @@ def test_a_wheel_on_a_lattice_node_builds_one_cell_and_the_cache_gives_it_back(m
 
 def test_tabulated_gains_are_the_limit_cycles_at_every_order_off_the_line(model, params):
     """G(f) interpolated onto the orders of a wheel equals the Floquet gain evaluated at them
-    (the diameter enters only through the frequency), away from the two orders next to f1/f2."""
+    (the diameter enters only through the frequency), away from the two orders next to f1/f2
+    and the bridged singularities at 2 f1, 3 f1, ..."""
     d = 0.905
     v = NODE_KMH / 3.6
     wt = model.tables(params).at(WheelBatch.from_values(params, speed_kmh=[NODE_KMH], diameter_m=[d]))
@@ -58,8 +59,11 @@ def test_tabulated_gains_are_the_limit_cycles_at_every_order_off_the_line(model,
                                     points=model.grid.balance_points)
     direct = limit_cycle.self_excited_loop_gain(params, cycle, orders, v, d, params.wheel_load_n_default,
                                                 params.damping_ratio_default).gain
-    near, _ = reduced.near_orders(wt.f1_hz, wheel.rotation_frequency(np.array([v]), np.array([d])))
-    off = ~np.isin(orders, near[0])
+    f2 = wheel.rotation_frequency(v, d)
+    near, _ = reduced.near_orders(wt.f1_hz, np.array([f2]))
+    k = np.round(orders * f2 / wt.f1_hz[0])
+    bridged = (k >= 2) & (np.abs(orders * f2 - k * wt.f1_hz[0]) < model.grid.harmonic_gap_hz)
+    off = ~np.isin(orders, near[0]) & ~bridged
     err = (np.abs(wt.gain[0, :60] - direct) / np.abs(direct))[off]
     assert np.max(err) < 0.03, (orders[off][np.argmax(err)], np.max(err))
 

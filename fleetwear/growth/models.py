@@ -59,7 +59,8 @@ class Reduced(GrowthModel):
     (:mod:`fleetwear.growth.reduced`, ``docs/wear.md`` §12)."""
 
     name = "reduced"
-    kind = "reduced-order: tabulated linear gains and the locked order's describing function, no pairs"
+    kind = ("experimental reduced-order: tabulated linear gains and the locked order's describing function; "
+            "no pairs, no saturation of the other orders (docs/wear.md §12)")
     closed_loop = False
 
     def __init__(self, grid: reduced.ReducedGrid | None = None, substeps: int = reduced.SUBSTEPS):
@@ -71,7 +72,7 @@ class Reduced(GrowthModel):
         """The cell tables of ``params`` (one object per parameter set, built on demand)."""
         key = reduced.cell_key(params, self.grid, ())
         if key not in self._tables:
-            self._tables[key] = reduced.ReducedTables(params, self.grid)
+            self._tables[key] = reduced.ReducedTables(params, GROWTH_MODELS[ClosedLoop.name], self.grid)
         return self._tables[key]
 
     def advance(self, engine, params, batch, profiles, theta_rad, distance_km, numerics, dynamics=None,

@@ -48,7 +48,7 @@ from ..io.schema import N_PROFILE_BINS
 from ..physics import limit_cycle, loop_gain, stability, wear, wheel
 from .window import MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, growth_window, order_coefficients
 
-TABLE_VERSION = 3
+TABLE_VERSION = 4
 """Bumped whenever what a cell table holds or how it is built changes (part of the cache key)."""
 
 
@@ -61,7 +61,9 @@ class ReducedGrid:
     speed_step_kmh, load_step_n, damping_step : lattice spacing [km/h, N, -]; the load and
         damping lattices pass through the preset's defaults, the speed lattice through 0
     frequency_step_hz : spacing of G(f) [Hz], ``fine_step_hz`` within ``fine_band_hz`` of f1
-        and its harmonics (the Floquet response is singular at every multiple of f1) and below ``low_band_hz`` (the vertical path's resonance near 50 Hz turns G's phase by π)
+        and its harmonics (the Floquet response is singular at every multiple of f1), and below
+        ``low_band_hz`` (the vertical path's resonance near 50 Hz turns G's phase by π); within
+        ``harmonic_gap_hz`` of 2 f1, 3 f1, ... G is bridged across (:func:`_linear_part`)
     max_frequency_hz : top of G(f) [Hz] (orders above it keep the top value)
     places : the places u of the describing function [-]: dense next to u = 0, where a small
         order already locks the line, and never an integer (there the free line itself sits on
@@ -78,6 +80,7 @@ class ReducedGrid:
     fine_step_hz: float = 2.5
     fine_band_hz: float = 80.0
     low_band_hz: float = 150.0
+    harmonic_gap_hz: float = 10.0
     max_frequency_hz: float = 4500.0
     places: tuple = (-0.97, -0.8, -0.6, -0.45, -0.3, -0.2, -0.12, -0.06, -0.02,
                      0.02, 0.06, 0.12, 0.2, 0.3, 0.45, 0.6, 0.8, 0.97)
@@ -160,17 +163,21 @@ def _linear_part(params, grid: ReducedGrid, node):
         reversal = np.abs(lin.lateral_velocity_m_s) / wheel.lateral_slip_speed(v, p.slip_ratio)
         return False, np.nan, kappa * steady, f, np.asarray(lin.gain, dtype=complex), reversal
     f = _frequencies(grid, cycle.frequency_hz)
-    g = limit_cycle.self_excited_loop_gain(p, cycle, f / f2, v, diameter, load, xi).gain
+    g = np.asarray(limit_cycle.self_excited_loop_gain(p, cycle, f / f2, v, diameter, load, xi).gain, dtype=complex)
+    # at k f1 (k >= 2) the response is singular as at f1 (the neutral phase), which the linear
+    # gain cannot resolve and no describing function here covers: G is bridged across
+    k = np.round(f / cycle.frequency_hz)
+    gap = (k >= 2) & (np.abs(f - k * cycle.frequency_hz) < grid.harmonic_gap_hz)
+    g[gap] = np.interp(f[gap], f[~gap], g[~gap].real) + 1j * np.interp(f[gap], f[~gap], g[~gap].imag)
     vb = wheel.lateral_slip_speed(v, p.slip_ratio)
     measure = np.abs(cycle.force_n) * (np.abs(cycle.creep_speed_m_s) / vb if p.wear_law == "work" else 1.0)
-    return True, cycle.frequency_hz, kappa * float(np.mean(measure)), f, np.asarray(g, dtype=complex), np.zeros(f.size)
+    return True, cycle.frequency_hz, kappa * float(np.mean(measure)), f, g, np.zeros(f.size)
 
 
-def _describing(params, grid: ReducedGrid, cells, engine):
+def _describing(params, grid: ReducedGrid, cells, engine, reference):
     """γ(u, a) and the lock flags of every excited cell of ``cells`` (list of dicts with node and
-    f1), from one batch of the closed loop's windows on single-order profiles."""
+    f1), from one batch of the windows of ``reference`` (the closed loop) on single-order profiles."""
     from ..engine.batch import WheelBatch
-    from .models import ClosedLoop
     from .numerics import GrowthNumerics
     place = np.asarray(grid.places, dtype=float)
     amp = np.asarray(grid.amplitudes_um, dtype=float) * 1e-6
@@ -192,7 +199,7 @@ def _describing(params, grid: ReducedGrid, cells, engine):
                                    diameter_m=rows[:, 3])
     numerics, dyn = GrowthNumerics(), WheelDynamics.cold(k)
     for _ in range(grid.describing_windows):
-        win = growth_window(engine, params, batch, dev, np.zeros(k), ClosedLoop(), numerics, dyn)
+        win = growth_window(engine, params, batch, dev, np.zeros(k), reference, numerics, dyn)
         dyn.take(np.arange(k), win, numerics.kick_m)
     w = win.wear_m[np.arange(k), rows[:, 4].astype(int)]
     growth = (-np.real(w) / rows[:, 5]).reshape(len(cells), place.size, amp.size)
@@ -200,9 +207,10 @@ def _describing(params, grid: ReducedGrid, cells, engine):
     return place, amp, growth, locked
 
 
-def build_cells(params, grid: ReducedGrid, nodes, engine=None) -> list[CellTable]:
+def build_cells(params, grid: ReducedGrid, nodes, reference, engine=None) -> list[CellTable]:
     """The :class:`CellTable` of every node (speed [m/s], load [N], damping [-]) of ``nodes``: the
-    linear part per cell, the describing functions of all excited cells in one engine batch."""
+    linear part per cell, the describing functions of all excited cells in one engine batch of
+    the ``reference`` model's windows (:class:`~fleetwear.growth.models.ClosedLoop`)."""
     parts = [_linear_part(params, grid, node) for node in nodes]
     excited = [i for i, part in enumerate(parts) if part[0]]
     place = np.asarray(grid.places, dtype=float)
@@ -213,7 +221,8 @@ def build_cells(params, grid: ReducedGrid, nodes, engine=None) -> list[CellTable
         if engine is None:
             from ..engine.taichi_engine import default_engine
             engine = default_engine(params)
-        _, _, g, lk = _describing(params, grid, [{"node": nodes[i], "f1": parts[i][1]} for i in excited], engine)
+        _, _, g, lk = _describing(params, grid, [{"node": nodes[i], "f1": parts[i][1]} for i in excited], engine,
+                                reference)
         growth[excited], locked[excited] = g, lk
     return [CellTable(float(node[0]), float(node[1]), float(node[2]), bool(part[0]), float(part[1]), float(part[2]),
                       part[3], part[4], part[5], place, amp, growth[i], locked[i])
@@ -225,6 +234,7 @@ class ReducedTables:
     """The cell tables of one parameter set, built on demand and kept by content hash."""
 
     params: object
+    reference: object                 # the model whose windows give the describing functions
     grid: ReducedGrid = field(default_factory=ReducedGrid)
     cells: dict = field(default_factory=dict)
     built: int = 0                    # cells built by this object (not read from the cache)
@@ -262,7 +272,7 @@ class ReducedTables:
             except (OSError, ValueError, KeyError):
                 missing.append((key, node))
         if missing:
-            built = build_cells(self.params, self.grid, [node for _, node in missing], engine)
+            built = build_cells(self.params, self.grid, [node for _, node in missing], self.reference, engine)
             folder.mkdir(parents=True, exist_ok=True)
             for (key, _), cell in zip(missing, built):
                 self.cells[key] = cell

@@ -1,0 +1,125 @@
+"""The reduced growth model against the closed loop, wheel by wheel (issue 21 item 3).
+
+Wheels are drawn at operating points of the default fleet's distributions (speeds of both
+routes, diameters 830-920 mm, loads and dampings), off the reduced model's lattice nodes, and
+grown by both models from the same roughness over ``--distance-km``, without reprofiling.
+Per step and wheel: the largest order of orders 10-40 and its amplitude. The criteria of issue 21: the same dominant order in >= 95 % of the rows whose
+closed-loop amplitude is > 1 µm, the amplitude error's median <= 10 % and p95 <= 25 %.
+
+``python -m fleetwear.analysis.model_check --wheels 24`` prints one JSON object
+(``docs/wear.md`` §12); ``--png FILE`` plots reduced against closed loop. Minutes: the closed
+loop's march, and the reduced model's cells the first time (cached after).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+
+import numpy as np
+
+from ..growth.models import ClosedLoop, Reduced
+from .polygon_growth import evolve
+from .studies import DOMINANT_BAND
+
+CRITERIA = {"same_order_share": 0.95, "median_error": 0.10, "p95_error": 0.25}
+"""Issue 21's criteria, over the rows whose closed-loop amplitude is above 1 µm."""
+
+
+def operating_points(params, n_wheels, seed=7):
+    """Speeds [km/h], diameters [m], loads [N] and dampings [-] of ``n_wheels`` wheels: 70 % at
+    300 km/h and 30 % at 250 km/h (sd 3 km/h), diameters uniform 830-920 mm, loads and dampings
+    normal as in ``configs/crh3-fleet.toml`` (clipped to its bounds)."""
+    rng = np.random.default_rng(seed)
+    speed = np.where(rng.random(n_wheels) < 0.7, 300.0, 250.0) + 3.0 * rng.standard_normal(n_wheels)
+    diameter = 0.830 + 0.090 * rng.random(n_wheels)
+    load = np.clip(80e3 + 4e3 * rng.standard_normal(n_wheels), 68e3, 92e3)
+    damping = np.clip(params.damping_ratio_default + 0.004 * rng.standard_normal(n_wheels), 0.0645, 0.0885)
+    return speed, diameter, load, damping
+
+
+def compare(params, n_wheels=24, distance_km=300_000.0, step_km=10_000.0, seed=7, engine=None) -> dict:
+    """Both models on the same wheels (module docstring): the rows and the criteria's figures."""
+    speed, diameter, load, damping = operating_points(params, n_wheels, seed)
+    kw = dict(diameter_m=diameter, load_n=load, damping_ratio=damping, distance_km=distance_km, step_km=step_km,
+              wheel_ids=np.arange(n_wheels), engine=engine)
+    closed = evolve(params, speed, growth_model=ClosedLoop(), **kw)
+    red = evolve(params, speed, growth_model=Reduced(), **kw)
+    rows = []
+    for k in range(closed.distance_km.size):
+        oc, ac = closed.dominant(DOMINANT_BAND, step=k)
+        orr, ar = red.dominant(DOMINANT_BAND, step=k)
+        for i in range(n_wheels):
+            rows.append({"wheel": i, "distance_km": float(closed.distance_km[k]), "speed_kmh": float(speed[i]),
+                         "diameter_mm": float(diameter[i] * 1e3), "load_kn": float(load[i] / 1e3),
+                         "damping_ratio": float(damping[i]),
+                         "closed_order": int(oc[i]), "closed_um": float(ac[i] * 1e6),
+                         "reduced_order": int(orr[i]), "reduced_um": float(ar[i] * 1e6)})
+    return {"wheels": n_wheels, "distance_km": distance_km, "rows": rows,
+            "after_last_step": figures([r for r in rows if r["distance_km"] == closed.distance_km[-1]]),
+            "every_step": figures(rows), "criteria": CRITERIA}
+
+
+def figures(rows) -> dict:
+    """Share of the same dominant order and the relative amplitude error (median, p95) over the
+    rows whose closed-loop amplitude is above 1 µm, and whether the criteria hold."""
+    big = [r for r in rows if r["closed_um"] > 1.0]
+    if not big:
+        return {"rows_above_1um": 0}
+    same = float(np.mean([r["closed_order"] == r["reduced_order"] for r in big]))
+    err = np.array([abs(r["reduced_um"] / r["closed_um"] - 1.0) for r in big])
+    out = {"rows_above_1um": len(big), "same_order_share": round(same, 3),
+           "median_error": round(float(np.median(err)), 3), "p95_error": round(float(np.percentile(err, 95)), 3),
+           "reduced_over_closed_median": round(float(np.median([r["reduced_um"] / r["closed_um"] for r in big])), 3)}
+    out["passes"] = bool(same >= CRITERIA["same_order_share"] and out["median_error"] <= CRITERIA["median_error"]
+                         and out["p95_error"] <= CRITERIA["p95_error"])
+    return out
+
+
+def plot(result, path) -> None:
+    """Reduced against closed-loop amplitude, every row, coloured by distance."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = result["rows"]
+    c = np.array([r["closed_um"] for r in rows])
+    r = np.array([r_["reduced_um"] for r_ in rows])
+    d = np.array([r_["distance_km"] for r_ in rows])
+    fig, ax = plt.subplots(figsize=(6, 5))
+    sc = ax.scatter(c, r, c=d / 1e3, s=8, cmap="viridis")
+    top = max(c.max(), r.max()) * 1.05
+    ax.plot([0, top], [0, top], "k--", lw=0.8, label="equal")
+    ax.set_xlabel("closed loop: dominant order's amplitude [µm]")
+    ax.set_ylabel("reduced model [µm]")
+    ax.set_title(f"{result['wheels']} wheels, every 10,000 km to {result['distance_km']:,.0f} km")
+    fig.colorbar(sc, label="distance [1000 km]")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    from ..presets import DEFAULT_PRESET, load_preset
+    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.model_check", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--wheels", type=int, default=24)
+    ap.add_argument("--distance-km", type=float, default=300_000.0)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--preset", default=DEFAULT_PRESET)
+    ap.add_argument("--png", default=None, help="plot reduced against closed loop into this PNG")
+    ap.add_argument("--rows", action="store_true", help="include every row in the JSON")
+    args = ap.parse_args(argv)
+    p = load_preset(args.preset)
+    with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
+        res = compare(p, args.wheels, args.distance_km, seed=args.seed)
+    if args.png:
+        plot(res, args.png)
+    if not args.rows:
+        res.pop("rows")
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
