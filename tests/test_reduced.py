@@ -5,7 +5,7 @@ import pytest
 
 from fleetwear.analysis.polygon_growth import evolve
 from fleetwear.engine.batch import WheelBatch
-from fleetwear.growth import reduced
+from fleetwear.growth import reduced, reduced_tables
 from fleetwear.growth.models import Reduced
 from fleetwear.physics import limit_cycle, loop_gain, wheel
 
@@ -39,7 +39,7 @@ def model(cache, params):
 def test_a_wheel_on_a_lattice_node_builds_one_cell_and_the_cache_gives_it_back(model, params):
     t = model.tables(params)
     assert t.built == 1 and len(t.cells) == 1
-    again = reduced.ReducedTables(params, t.reference)      # a new object reads the cell from the cache
+    again = reduced_tables.ReducedTables(params, t.reference)      # a new object reads the cell from the cache
     wt = again.at(WheelBatch.from_values(params, speed_kmh=[NODE_KMH], diameter_m=[0.92]))
     assert again.built == 0
     cell = next(iter(t.cells.values()))

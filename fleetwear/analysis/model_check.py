@@ -7,7 +7,7 @@ Per step and wheel: the largest order of orders 10-40 and its amplitude. The cri
 closed-loop amplitude is > 1 µm, the amplitude error's median <= 10 % and p95 <= 25 %.
 
 ``python -m fleetwear.analysis.model_check --wheels 24`` prints one JSON object
-(``docs/wear.md`` §12); ``--png FILE`` plots reduced against closed loop. Minutes: the closed
+(``docs/wear.md`` §12), ``--cases`` the one-wheel comparison of :data:`CASES`; ``--png FILE`` plots reduced against closed loop. Minutes: the closed
 loop's march, and the reduced model's cells the first time (cached after).
 """
 from __future__ import annotations
@@ -61,6 +61,29 @@ def compare(params, n_wheels=24, distance_km=300_000.0, step_km=10_000.0, seed=7
             "every_step": figures(rows), "criteria": CRITERIA}
 
 
+CASES = ((300.0, 0.875), (288.0, 0.920), (300.0, 0.915), (300.0, 0.830), (250.0, 0.900))
+"""(speed [km/h], diameter [m]) of the one-wheel comparison (``--cases``, ``docs/wear.md`` §12)."""
+
+
+def cases(params, distance_km=100_000.0, engine=None) -> list[dict]:
+    """Each of :data:`CASES` by both models from wheel 0's roughness (one wheel per case, the
+    preset's load and damping): the closed loop's dominant order and its amplitude [µm] by both
+    after every 10,000 km, and the worn diameter [mm]."""
+    speed = np.array([c[0] for c in CASES])
+    diameter = np.array([c[1] for c in CASES])
+    kw = dict(diameter_m=diameter, distance_km=distance_km, wheel_ids=np.zeros(len(CASES), dtype=int), engine=engine)
+    closed = evolve(params, speed, growth_model=ClosedLoop(), **kw)
+    red = evolve(params, speed, growth_model=Reduced(), **kw)
+    order, _ = closed.dominant(DOMINANT_BAND)
+    return [{"speed_kmh": float(speed[i]), "diameter_mm": float(diameter[i] * 1e3), "order": int(order[i]),
+             "distance_km": closed.distance_km.tolist(),
+             "closed_um": np.round(closed.order_amplitude_m[:, i, order[i]] * 1e6, 2).tolist(),
+             "reduced_um": np.round(red.order_amplitude_m[:, i, order[i]] * 1e6, 2).tolist(),
+             "worn_mm": {"closed": round(float((diameter[i] - closed.diameter_m[-1, i]) * 1e3), 4),
+                         "reduced": round(float((diameter[i] - red.diameter_m[-1, i]) * 1e3), 4)}}
+            for i in range(len(CASES))]
+
+
 def figures(rows) -> dict:
     """Share of the same dominant order and the relative amplitude error (median, p95) over the
     rows whose closed-loop amplitude is above 1 µm, and whether the criteria hold."""
@@ -109,8 +132,13 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default=DEFAULT_PRESET)
     ap.add_argument("--png", default=None, help="plot reduced against closed loop into this PNG")
     ap.add_argument("--rows", action="store_true", help="include every row in the JSON")
+    ap.add_argument("--cases", action="store_true", help="the one-wheel comparison of CASES over 100,000 km instead")
     args = ap.parse_args(argv)
     p = load_preset(args.preset)
+    if args.cases:
+        with contextlib.redirect_stdout(sys.stderr):
+            print(json.dumps(cases(p)), file=sys.__stdout__)
+        return 0
     with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
         res = compare(p, args.wheels, args.distance_km, seed=args.seed)
     if args.png:

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 from ..engine.line import DEFAULT_LINE_METHOD
 from ..errors import UserInputError
-from . import march, reduced
+from . import march, reduced, reduced_tables
 
 
 class GrowthModel:
@@ -63,16 +63,16 @@ class Reduced(GrowthModel):
             "no pairs, no saturation of the other orders (docs/wear.md §12)")
     closed_loop = False
 
-    def __init__(self, grid: reduced.ReducedGrid | None = None, substeps: int = reduced.SUBSTEPS):
-        self.grid = grid or reduced.ReducedGrid()
+    def __init__(self, grid: reduced_tables.ReducedGrid | None = None, substeps: int = reduced.SUBSTEPS):
+        self.grid = grid or reduced_tables.ReducedGrid()
         self.substeps = substeps
         self._tables: dict = {}
 
-    def tables(self, params) -> reduced.ReducedTables:
+    def tables(self, params) -> reduced_tables.ReducedTables:
         """The cell tables of ``params`` (one object per parameter set, built on demand)."""
-        key = reduced.cell_key(params, self.grid, ())
+        key = reduced_tables.cell_key(params, self.grid, ())
         if key not in self._tables:
-            self._tables[key] = reduced.ReducedTables(params, GROWTH_MODELS[ClosedLoop.name], self.grid)
+            self._tables[key] = reduced_tables.ReducedTables(params, GROWTH_MODELS[ClosedLoop.name], self.grid)
         return self._tables[key]
 
     def advance(self, engine, params, batch, profiles, theta_rad, distance_km, numerics, dynamics=None,
