@@ -16,7 +16,7 @@ import numpy as np
 from ..io.schema import N_PROFILE_BINS
 from ..physics import limit_cycle, loop_gain, stability, wear, wheel
 from .window import MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, growth_window
-TABLE_VERSION = 4
+TABLE_VERSION = 5
 """Bumped whenever what a cell table holds or how it is built changes (part of the cache key)."""
 
 
@@ -166,9 +166,11 @@ def _describing(params, grid: ReducedGrid, cells, engine, reference):
     batch = WheelBatch.from_values(params, speed_m_s=rows[:, 0], load_n=rows[:, 1], damping_ratio=rows[:, 2],
                                    diameter_m=rows[:, 3])
     numerics, dyn = GrowthNumerics(), WheelDynamics.cold(k)
+    theta = np.zeros(k)
     for _ in range(grid.describing_windows):
-        win = growth_window(engine, params, batch, dev, np.zeros(k), reference, numerics, dyn)
+        win = growth_window(engine, params, batch, dev, theta, reference, numerics, dyn)
         dyn.take(np.arange(k), win, numerics.kick_m)
+        theta = np.mod(theta + win.end_state.theta_rad[:k], 2.0 * np.pi)     # the next window goes on from there
     w = win.wear_m[np.arange(k), rows[:, 4].astype(int)]
     growth = (-np.real(w) / rows[:, 5]).reshape(len(cells), place.size, amp.size)
     locked = np.asarray(win.locked, dtype=bool).reshape(len(cells), place.size, amp.size)
