@@ -6,7 +6,22 @@ class UserInputError(ValueError):
 
     def __init__(self, where: str, value, expected: str):
         self.where, self.value, self.expected = where, value, expected
-        super().__init__(f"{where}: got {value!r}, expected {expected}")
+        super().__init__(f"{where}: got {shown(value)}, expected {expected}")
+
+
+def shown(value) -> str:
+    """``value`` as a message shows it: plain numbers (``-874.894``, not ``np.float64(-874.894)``),
+    a table as its keys, a long text cut."""
+    if type(value).__module__ == "numpy" and hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
+        value = value.item()
+    if isinstance(value, dict):
+        keys = ", ".join(map(str, list(value)[:4])) + (", ..." if len(value) > 4 else "")
+        return f"a table ({keys})" if value else "an empty table"
+    if isinstance(value, (list, tuple)) and len(value) <= 8:
+        inner = ", ".join(shown(v) for v in value)
+        return f"[{inner}]" if isinstance(value, list) else f"({inner}{',' if len(value) == 1 else ''})"
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 class RunFailed(RuntimeError):

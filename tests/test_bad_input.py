@@ -114,3 +114,25 @@ def test_an_environment_error_is_one_line_and_a_bug_says_so(monkeypatch, capsys)
     assert main(["stability"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error" in err and "report" in err
+
+
+@pytest.mark.parametrize("threads", ["abc", "0", "-2", "1.5"])
+def test_a_bad_thread_count_in_the_environment_is_a_user_error(monkeypatch, capsys, threads):
+    monkeypatch.setenv("FLEETWEAR_THREADS", threads)
+    assert main(["stability", "--speed-kmh", "300"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "FLEETWEAR_THREADS" in err and repr(threads) in err and "bug" not in err
+
+
+def test_messages_show_plain_numbers_and_a_table_by_its_keys(tmp_path, capsys):
+    import numpy as np
+
+    from fleetwear.errors import UserInputError
+    assert str(UserInputError("x", np.float64(-874.894), "> 0")) == "x: got -874.894, expected > 0"
+    assert "got 3," in str(UserInputError("n", np.int16(3), "more"))
+    bad = tmp_path / "typo.toml"
+    bad.write_text(CONFIG.read_text().replace("[maintenance]", "[maintenence]"))
+    assert main(["run", str(bad), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did you mean 'maintenance'" in err
+    assert "250000" not in err and "a table (interval_km, threshold_orders, cut_margin_mm, residual_roughness_um, ...)" in err

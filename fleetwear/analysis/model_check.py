@@ -7,7 +7,8 @@ Per step and wheel: the largest order of orders 10-40 and its amplitude. The cri
 closed-loop amplitude is > 1 µm, the amplitude error's median <= 10 % and p95 <= 25 %.
 
 ``python -m fleetwear.analysis.model_check --wheels 24`` prints one JSON object
-(``docs/wear.md`` §12), ``--cases`` the one-wheel comparison of :data:`CASES`; ``--png FILE`` plots reduced against closed loop. Minutes: the closed
+(``docs/wear.md`` §12), ``--cases`` the one-wheel comparison of :data:`CASES`, ``--seeds 8`` the
+closed loop's spread over roughness draws; ``--png FILE`` plots reduced against closed loop. Minutes: the closed
 loop's march, and the reduced model's cells the first time (cached after).
 """
 from __future__ import annotations
@@ -84,6 +85,25 @@ def cases(params, distance_km=100_000.0, engine=None) -> list[dict]:
             for i in range(len(CASES))]
 
 
+def seed_spread(params, n_seeds=8, speed_kmh=300.0, diameter_m=0.875, distance_km=300_000.0, engine=None) -> dict:
+    """The closed loop on one operating point from ``n_seeds`` roughness draws (wheel ids
+    0..n−1): the dominant order and its amplitude [µm] after every 10,000 km, and each wheel's
+    four largest orders at the end. How far one reference trajectory per operating point could
+    stand for every wheel there."""
+    n = int(n_seeds)
+    hist = evolve(params, np.full(n, speed_kmh), diameter_m=np.full(n, diameter_m), distance_km=distance_km,
+                  wheel_ids=np.arange(n), growth_model=ClosedLoop(), engine=engine)
+    amp = hist.order_amplitude_m * 1e6
+    lo, hi = DOMINANT_BAND
+    dom = np.argmax(amp[:, :, lo:hi + 1], axis=2) + lo
+    level = np.take_along_axis(amp, dom[:, :, None], axis=2)[:, :, 0]
+    return {"speed_kmh": speed_kmh, "diameter_mm": diameter_m * 1e3, "distance_km": hist.distance_km.tolist(),
+            "dominant_order": dom.T.tolist(), "dominant_um": np.round(level.T, 2).tolist(),
+            "spread_over_mean": np.round((level.max(axis=1) - level.min(axis=1)) / level.mean(axis=1), 3).tolist(),
+            "largest_at_end": [{int(m): round(float(amp[-1, i, m]), 1) for m in np.argsort(amp[-1, i])[::-1][:4]}
+                               for i in range(n)]}
+
+
 def figures(rows) -> dict:
     """Share of the same dominant order and the relative amplitude error (median, p95) over the
     rows whose closed-loop amplitude is above 1 µm, and whether the criteria hold."""
@@ -133,11 +153,14 @@ def main(argv=None) -> int:
     ap.add_argument("--png", default=None, help="plot reduced against closed loop into this PNG")
     ap.add_argument("--rows", action="store_true", help="include every row in the JSON")
     ap.add_argument("--cases", action="store_true", help="the one-wheel comparison of CASES over 100,000 km instead")
+    ap.add_argument("--seeds", type=int, default=0,
+                    help="instead: the closed loop at 300 km/h, 875 mm from this many roughness draws")
     args = ap.parse_args(argv)
     p = load_preset(args.preset)
-    if args.cases:
+    if args.cases or args.seeds:
         with contextlib.redirect_stdout(sys.stderr):
-            print(json.dumps(cases(p)), file=sys.__stdout__)
+            out = cases(p) if args.cases else seed_spread(p, args.seeds)
+            print(json.dumps(out), file=sys.__stdout__)
         return 0
     with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
         res = compare(p, args.wheels, args.distance_km, seed=args.seed)

@@ -47,11 +47,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_environment() -> None:
+    """The environment variables fleetwear reads, checked as its options are (one line, exit 2)."""
+    threads = os.environ.get(_taichi.ENV_THREADS, "").strip()
+    if threads and not (threads.isdigit() and int(threads) >= 1):
+        raise UserInputError(_taichi.ENV_THREADS, threads, "a positive integer (CPU threads), or unset")
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     output.STDOUT[0] = sys.stdout
     _taichi.console()   # before the redirect below and before Taichi is imported
     try:
+        _check_environment()
         with contextlib.redirect_stdout(sys.stderr):
             return int(COMMANDS[args.command].run(args) or 0)
     except UserInputError as exc:
