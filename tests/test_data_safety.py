@@ -153,3 +153,22 @@ def test_out_must_be_a_directory_name(tmp_path, cfg, capsys):
         err = capsys.readouterr().err
         assert rc == 2 and err.count("\n") == 1 and "--out" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "safety.toml"]
+
+
+def test_sigterm_says_what_was_kept_as_an_interrupt_does(tmp_path, cfg, monkeypatch, capsys):
+    import signal
+
+    def terminate(step, wheel_id, profiles):
+        if step == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+    monkeypatch.setattr(stepper, "STEP_HOOK", terminate)
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    out = tmp_path / "run"
+    rc = main(["run", str(toml), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 143 and "terminated (SIGTERM)" in err, err
+    assert "--resume" in err and str(out) in err
+    assert signal.getsignal(signal.SIGTERM) is not None      # the handler before main() is back
+    monkeypatch.setattr(stepper, "STEP_HOOK", None)
+    assert main(["run", str(toml), "--out", str(out), "--resume", "--no-progress"]) == 0

@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
+import threading
 
 from .. import _taichi
 from .._version import __version__
@@ -47,6 +49,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, taken as an interrupt: the run says what it kept and how to resume, as for Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def _check_environment() -> None:
     """The environment variables fleetwear reads, checked as its options are (one line, exit 2)."""
     threads = os.environ.get(_taichi.ENV_THREADS, "").strip()
@@ -58,6 +68,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     output.STDOUT[0] = sys.stdout
     _taichi.console()   # before the redirect below and before Taichi is imported
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
         _check_environment()
         with contextlib.redirect_stdout(sys.stderr):
@@ -68,9 +80,10 @@ def main(argv=None) -> int:
     except RunFailed as exc:
         sys.stderr.write(f"fleetwear {args.command}: error: {exc}{_hint(exc)}\n")
         return 1
-    except KeyboardInterrupt:
-        sys.stderr.write("fleetwear: interrupted\n")
-        return 130
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        sys.stderr.write("fleetwear: terminated (SIGTERM)\n" if terminated else "fleetwear: interrupted\n")
+        return 143 if terminated else 130
     except OSError as exc:      # the environment's fault: disk full, permissions, a vanished file
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         sys.stderr.write(f"fleetwear {args.command}: error: {exc.strerror or exc}{where}{_hint(exc)}\n")
@@ -85,6 +98,8 @@ def main(argv=None) -> int:
         return 1
     finally:
         output.STDOUT[0] = None
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # run the package's module, not this __main__ copy of it
