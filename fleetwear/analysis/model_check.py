@@ -24,6 +24,9 @@ from ..growth.models import ClosedLoop, Reduced
 from .polygon_growth import evolve
 from .studies import DOMINANT_BAND
 
+BY_DISTANCE_KM = (10_000.0, 20_000.0, 30_000.0, 50_000.0, 100_000.0, 200_000.0, 300_000.0)
+"""The distances at which the criteria's figures are also given, each on its own [km]."""
+
 CRITERIA = {"same_order_share": 0.95, "median_error": 0.10, "p95_error": 0.25}
 """Issue 21's criteria, over the rows whose closed-loop amplitude is above 1 µm."""
 
@@ -59,7 +62,9 @@ def compare(params, n_wheels=24, distance_km=300_000.0, step_km=10_000.0, seed=7
                          "reduced_order": int(orr[i]), "reduced_um": float(ar[i] * 1e6)})
     return {"wheels": n_wheels, "distance_km": distance_km, "rows": rows,
             "after_last_step": figures([r for r in rows if r["distance_km"] == closed.distance_km[-1]]),
-            "every_step": figures(rows), "criteria": CRITERIA}
+            "every_step": figures(rows), "criteria": CRITERIA,
+            "by_distance_km": {int(km): figures([r for r in rows if r["distance_km"] == km])
+                               for km in closed.distance_km if km in BY_DISTANCE_KM}}
 
 
 CASES = ((300.0, 0.875), (288.0, 0.920), (300.0, 0.915), (300.0, 0.830), (250.0, 0.900))
