@@ -102,6 +102,48 @@ def test_variants_differ_as_named():
     assert thr.interval_km is None and thr.threshold_db is not None
 
 
+def _doc_rows():
+    """{file stem: description} of docs/config.md's table of shipped configs."""
+    text = (ROOT / "docs" / "config.md").read_text(encoding="utf-8")
+    return {m.group(1): m.group(2) for m in re.finditer(r"^\| `([\w-]+)\.toml` \| (.+) \|$", text, re.M)}
+
+
+def _km(text):
+    return float(text.replace(",", ""))
+
+
+def test_the_docs_table_of_shipped_configs_matches_the_files():
+    """docs/config.md says what each shipped file holds; every number it gives is the file's
+    (the default's wheels, horizon, step and interval; each variant's threshold, damping, speeds)."""
+    rows = _doc_rows()
+    assert set(rows) == {p.stem for p in SHIPPED if p.stem.startswith("crh3-")}
+    base = load_config(ROOT / "configs" / "crh3-fleet.toml")
+    for stem, text in rows.items():
+        cfg = load_config(ROOT / "configs" / f"{stem}.toml")
+        if stem != "crh3-fleet":          # "as the default": the layout and horizon are the default's
+            assert text.startswith("As the default")
+            assert (cfg.fleet.wheels, cfg.run.horizon_km, cfg.run.step_km) == (
+                base.fleet.wheels, base.run.horizon_km, base.run.step_km)
+        if m := re.search(r"(\d+) eight-car trainsets \((\d+) wheels\)", text):
+            assert (int(m.group(1)), int(m.group(2))) == (cfg.fleet.trainsets, cfg.fleet.wheels)
+            assert cfg.fleet.cars_per_trainset == 8
+        if m := re.search(r"([\d,]+) km in ([\d,]+) km steps", text):
+            assert (_km(m.group(1)), _km(m.group(2))) == (cfg.run.horizon_km, cfg.run.step_km)
+        if m := re.search(r"reprofiled every ([\d,]+) km", text):
+            assert _km(m.group(1)) == cfg.maintenance.interval_km
+        if m := re.search(r"exceeds ([\d.]+) dB", text):
+            assert float(m.group(1)) == cfg.maintenance.threshold_db and cfg.maintenance.interval_km is None
+        if m := re.search(r"damping ratio has a mean of ([\d.]+) \(sd ([\d.]+)\)", text):
+            assert (float(m.group(1)), float(m.group(2))) == pytest.approx(
+                (cfg.fleet.damping_ratio.mean, cfg.fleet.damping_ratio.sd))
+        if m := re.search(r"runs at ([\d /]+) km/h for ([\d /]+) % of the distance \(speed sd (\d+) km/h\)", text):
+            main = cfg.operation.route("main")
+            assert [float(v) for v in m.group(1).split(" / ")] == list(main.speeds_kmh)
+            assert [float(v) / 100 for v in m.group(2).split(" / ")] == pytest.approx(list(main.shares))
+            assert float(m.group(3)) == main.speed_sd_kmh
+    assert "256 wheels" in rows["crh3-fleet"] and "12 dB" in rows["crh3-threshold-policy"]
+
+
 def test_base_parses_with_values():
     cfg = parse_config(BASE)
     assert cfg.operation.route_names == ("beijing-shanghai", "wuhan-guangzhou")

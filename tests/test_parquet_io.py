@@ -270,3 +270,19 @@ def test_an_older_run_goes_on_in_its_padded_directories(tmp_path):
     assert shard_dir(d, 5) == d / "shard=5"                              # a new shard: unpadded
     (d / "shard=4").mkdir()
     assert shard_dir(d, 4) == d / "shard=4"
+
+
+def test_the_profile_grid_is_defined_once_and_is_the_models():
+    """The samples of a profile lie at PROFILE_GRID's angles: a pure order there has the
+    coefficient the model's spectrum gives it, and the metadata and docs quote that string."""
+    import numpy as np
+
+    from fleetwear.growth.window import order_coefficients
+    from fleetwear.io.schema import PROFILE_GRID, column_descriptions, profile_angles_rad, profiles_schema
+    theta = profile_angles_rad(512)
+    c = order_coefficients(np.cos(7 * theta - 0.3)[None, :])[0]
+    assert abs(c[7] - np.exp(-0.3j)) < 1e-12 and np.max(np.abs(np.delete(c, 7))) < 1e-12
+    text = column_descriptions(profiles_schema(512))["deviation_um"]
+    assert PROFILE_GRID.replace("K", "512") in str(text)
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "measurements.md").read_text(encoding="utf-8")
+    assert "θ_k = 2π (k + ½)/K" in docs and "2πk/" not in docs

@@ -10,7 +10,7 @@ Columns (non-nullable, like :data:`fleetwear.io.parquet.LIFECYCLE_SCHEMA`)
 at the end of the step), ``distance_km`` float64 (as in the lifecycle table),
 ``diameter_mm`` float64 (mean diameter 2 r̄), ``deviation_um``
 fixed-size list<float32>[K]: the radius deviation ``r(θ_k) − r̄`` [µm] at
-``θ_k = 2π k / K``, k = 0 .. K-1, in the wheel-fixed frame, mean removed
+``θ_k = 2π (k + ½)/K``, k = 0 .. K-1 (:data:`~fleetwear.io.schema.PROFILE_GRID`), mean removed
 (:func:`fleetwear.physics.polygon.radius_deviation`). K is :data:`N_PROFILE_BINS` = 512 in
 :data:`PROFILES_SCHEMA`; :func:`profiles_schema` makes the schema for another K.
 

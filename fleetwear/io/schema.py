@@ -52,13 +52,22 @@ from __future__ import annotations
 import json
 from enum import IntEnum
 
+import numpy as np
 import pyarrow as pa
 
 N_ORDER_LEVELS = 40
 """Length of ``order_levels_db``: orders 1 .. 40 (``order_levels_db[i]`` is order i + 1)."""
 
 N_PROFILE_BINS = 512
-"""Samples per revolution K of :data:`PROFILES_SCHEMA` (angles 2π k / K, k = 0 .. K-1)."""
+"""Samples per revolution K of :data:`PROFILES_SCHEMA`, at :func:`profile_angles_rad`."""
+
+PROFILE_GRID = "θ_k = 2π (k + ½)/K, k = 0 .. K − 1 (bin centres, wheel-fixed frame)"
+"""The profile grid, in words: the one definition the docs and the metadata quote."""
+
+
+def profile_angles_rad(n_bins: int = N_PROFILE_BINS) -> np.ndarray:
+    """The angles of a profile's samples, :data:`PROFILE_GRID` [rad] (n_bins,)."""
+    return 2.0 * np.pi * (np.arange(n_bins) + 0.5) / n_bins
 
 
 class EventCode(IntEnum):
@@ -267,8 +276,8 @@ def _profiles(k: int) -> dict:
     return {
         **_SHARED,
         "diameter_mm": ("mm", "mean diameter 2 r̄ at the end of the step"),
-        "deviation_um": ("µm", f"{k} samples of r(θ) − r̄ [µm] at θ_k = 2πk/{k}, k = 0..{k - 1}, in the "
-                               "wheel-fixed frame, mean removed; NaN for a nonfinite wheel"),
+        "deviation_um": ("µm", f"{k} samples of r(θ) − r̄ [µm] at {PROFILE_GRID.replace('K', str(k))}, "
+                               "mean removed; NaN for a nonfinite wheel"),
     }
 
 
