@@ -46,6 +46,10 @@ def test_docs_example_runs_and_reads_back(doc_run):
     assert isinstance(result, fleetwear.FleetResult) and isinstance(again, fleetwear.FleetResult)
     assert result.run_dir == (d / "runs" / "base").absolute() and again.run_dir == result.run_dir
     assert len(result.lifecycle) == 16 * 2 and result.summary.wheels == 16
+    # the orders are pandas' nullable Int16, as in Parquet (null: uniform or not self-excited)
+    for r in (result, again):
+        assert str(r.lifecycle["dominant_order"].dtype) == "Int16"
+        assert str(r.lifecycle["wheel_id"].dtype) == "int32"
     assert sorted(p.name for p in (d / "runs" / "base").iterdir()) == sorted(
         ["lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet", "summary.json",
          "report.html", "worklist.csv", "run.json"])

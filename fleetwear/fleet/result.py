@@ -108,7 +108,15 @@ def fleet_table(config: FleetConfig, sample: FleetSample) -> pa.Table:
 
 
 def _pandas(table: pa.Table | None) -> pd.DataFrame | None:
-    return None if table is None else table.to_pandas()
+    """``table`` as pandas, its nullable integer columns (``dominant_order``: null where uniform or
+    not self-excited) as pandas' nullable integers of the same width (``Int16``), not floats."""
+    if table is None:
+        return None
+    df = table.to_pandas()
+    for f in table.schema:
+        if f.nullable and pa.types.is_integer(f.type):
+            df[f.name] = df[f.name].astype(f"{'UInt' if pa.types.is_unsigned_integer(f.type) else 'Int'}{f.type.bit_width}")
+    return df
 
 
 @dataclass
