@@ -175,6 +175,15 @@ def report(result, path=None, *, field_file=None, growth_map=None) -> Path:
                         growth_map=growth_map)
 
 
+def report_files(page) -> list[Path]:
+    """The files of the report at ``page``: the page and, beside it, its worklist CSV where there
+    is one (:func:`fleetwear.reporting.html.worklist_path`)."""
+    from .reporting.html import worklist_path
+    page = Path(page)
+    csv = worklist_path(page)
+    return [page] + ([csv] if csv.is_file() else [])
+
+
 def compare(results, path=None, *, field_file=None):
     """Compare runs (:class:`FleetResult` objects or run directories): returns the table
     (pandas, one row per run) and writes the HTML page to ``path`` when given."""

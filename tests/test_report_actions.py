@@ -269,3 +269,19 @@ def test_two_pages_in_one_folder_keep_their_own_worklists(result, tmp_path):
     assert '<a href="base.worklist.csv">base.worklist.csv</a>' in a
     assert len(pd.read_csv(tmp_path / "worklist.csv")) == N_WHEELS                 # every wheel due
     assert len(pd.read_csv(tmp_path / "base.worklist.csv")) < N_WHEELS
+
+
+def test_report_names_every_file_it_wrote(run_dir, tmp_path, capsys):
+    import json
+    import shutil
+
+    from fleetwear.cli.main import main
+    d = tmp_path / "run"
+    shutil.copytree(run_dir, d)
+    for name in ("report.html", "worklist.csv"):
+        (d / name).unlink(missing_ok=True)
+    assert main(["report", str(d)]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines() == [f"wrote {d / 'report.html'}", f"wrote {d / 'worklist.csv'}"]
+    assert main(["report", str(d), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["files"] == [str(d / "report.html"), str(d / "worklist.csv")]

@@ -157,7 +157,9 @@ def cmd_run(args):
 def cmd_report(args):
     run_dir = _run_dir(args.dir, "DIR")
     out = api.report(api.load_run(run_dir), run_dir / "report.html", growth_map=args.growth_map)
-    emit({"report": str(out)}, args.json, f"wrote {out}")
+    files = api.report_files(out)
+    emit({"report": str(out), "files": [str(f) for f in files]}, args.json,
+         "\n".join(f"wrote {f}" for f in files))
     return 0
 
 
