@@ -112,7 +112,7 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
     """
     from .fleet.simulate import run_fleet
     cfg = load_config(config)
-    initial = measured_start(initial_profiles) if initial_profiles is not None else None
+    initial = measured_start(initial_profiles, cfg) if initial_profiles is not None else None
     finish = None
     if out is not None and write_report:
         def finish(result):
@@ -142,11 +142,17 @@ def validate_growth(preset=None, path=None, *, speed_kmh: float = 300.0, growth_
     return result
 
 
-def measured_start(path) -> dict:
-    """The measured wheels of a measurement CSV (one campaign) on the model's grid, by wheel id."""
+def measured_start(path, config=None) -> dict:
+    """The measured wheels of a measurement CSV (one campaign) on the model's grid, by wheel id;
+    with ``config``, the wheel ids are checked against its fleet before anything is fitted."""
     from .analysis.polygon_growth import N_BINS
+    from .fleet.simulate import check_measured
     from .io.measured import on_model_grid, one_per_wheel, read_measurements
-    return one_per_wheel(on_model_grid(read_measurements(path), N_BINS), path)
+    rows = read_measurements(path)
+    if config is not None:
+        first = rows.drop_duplicates("wheel_id")
+        check_measured(config, first["wheel_id"].tolist(), first["diameter_mm"].tolist(), str(path))
+    return one_per_wheel(on_model_grid(rows, N_BINS), path)
 
 
 def load_run(run_dir) -> FleetResult:

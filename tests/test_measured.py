@@ -62,12 +62,23 @@ def _bad_files(tmp_path):
     put("non-finite", nan)
     put("metres", angle_rows(diameter_mm=0.875))
     put("nanometres", angle_rows(amp_um=10000.0))
+    km = good.copy()
+    km["distance_km"] = -10000.0
+    put("negative-distance", km)
+    put("empty", good.iloc[:0])
+    put("another-fleet", angle_rows(diameter_mm=1250.0))
+    put("below-scrap", angle_rows(diameter_mm=700.0))
+    put("unknown-wheel", angle_rows(wheel=99999))
     return files
 
 
 NEEDLES = {"missing-column": ("row 1", "diameter_mm"), "no-revolution": ("row 2", "angle_deg", "cover a revolution"),
            "duplicate-wheel": ("wheel_id", "each wheel once"), "non-finite": ("row 19", "radius_deviation_um"),
-           "metres": ("row 2", "diameter_mm", "units off by 1000"), "nanometres": ("row 2", "radius_deviation_um")}
+           "metres": ("row 2", "diameter_mm", "units off by 1000"), "nanometres": ("row 2", "radius_deviation_um"),
+           "negative-distance": ("row 2", "distance_km", "got -10000.0", ">= 0 km"),
+           "empty": ("no rows", "at least one measured wheel"),
+           "another-fleet": ("wheel 3", "got 1250.0", "830-920 mm"), "below-scrap": ("wheel 3", "got 700.0", "scrap"),
+           "unknown-wheel": ("wheel_id 99999", "0..15")}
 
 
 @pytest.mark.parametrize("name", sorted(NEEDLES))
@@ -97,6 +108,11 @@ def test_a_fleet_starts_from_the_measured_wheels_and_samples_the_others(tmp_path
     pd.testing.assert_frame_equal(measured.loc[others], plain.loc[others])      # sampled as today
     assert measured.loc[(3, 0), "diameter_mm"] < 875.0 < plain.loc[(3, 0), "diameter_mm"] + 100
     assert measured.loc[(3, 0), "dominant_order"] == 20 and measured.loc[(9, 0), "dominant_order"] == 24
+    fleet = fleetwear.run(cfg, progress=False, initial_profiles=p).fleet.set_index("wheel_id")
+    drawn = fleetwear.run(cfg, progress=False).fleet.set_index("wheel_id")
+    assert fleet.loc[3, "diameter_mm"] == fleet.loc[9, "diameter_mm"] == pytest.approx(875.0)   # as measured
+    assert drawn.loc[[3, 9], "diameter_mm"].tolist() != [875.0, 875.0]      # not what the fleet would draw
+    assert fleet.drop(index=[3, 9]).equals(drawn.drop(index=[3, 9]))
 
 
 def test_validate_growth_on_the_shipped_synthetic_campaigns(tmp_path, capsys):

@@ -205,14 +205,43 @@ def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=Non
     return summarise_tables(config, tables, daily, default_field_cases(field_file), wall_time_s)
 
 
+MEASURED_DIAMETER_TOLERANCE_MM = 2.0
+"""How far a measured diameter may lie outside the fleet's scrap-new range [mm]: a wheel
+gauge's reading and a fresh reprofiling's few tenths of a mm, not a wheel of another fleet."""
+
+
 def _checked_initial(config: FleetConfig, initial) -> dict:
-    """Measured starting profiles by wheel id, every id a wheel of the fleet."""
+    """Measured starting profiles by wheel id, checked by :func:`check_measured`."""
     initial = dict(initial or {})
-    bad = [w for w in initial if not 0 <= int(w) < config.fleet.wheels]
-    if bad:
-        raise UserInputError("--initial-profiles", f"wheel_id {bad[0]}",
-                             f"wheel ids of the fleet, 0..{config.fleet.wheels - 1}")
+    check_measured(config, list(initial), [initial[w].diameter_mm for w in initial], "--initial-profiles")
     return initial
+
+
+def check_measured(config: FleetConfig, wheel_ids, diameters_mm, where: str) -> None:
+    """Measured wheels fit the fleet: every id a wheel of it (0 .. wheels − 1), every diameter
+    within its scrap-new range (± :data:`MEASURED_DIAMETER_TOLERANCE_MM`). Cheap: run before
+    any profile is fitted."""
+    bad = [w for w in wheel_ids if not 0 <= int(w) < config.fleet.wheels]
+    if bad:
+        raise UserInputError(where, f"wheel_id {int(bad[0])}", f"wheel ids of the fleet, 0..{config.fleet.wheels - 1}")
+    scrap, new = config.fleet.scrap_diameter_mm, config.fleet.new_diameter_mm
+    for w, d in zip(wheel_ids, diameters_mm):
+        if not scrap - MEASURED_DIAMETER_TOLERANCE_MM <= float(d) <= new + MEASURED_DIAMETER_TOLERANCE_MM:
+            raise UserInputError(f"{where}, wheel {int(w)}, diameter_mm", float(d),
+                                 f"a diameter of this fleet, {scrap:g}-{new:g} mm (scrap-new, ± "
+                                 f"{MEASURED_DIAMETER_TOLERANCE_MM:g} mm)")
+
+
+def _with_measured_diameters(wheels: pa.Table, initial: dict) -> pa.Table:
+    """The fleet table with each measured wheel's diameter the measured one (the others as drawn)."""
+    if not initial:
+        return wheels
+    d = wheels.column("diameter_mm").to_numpy().copy()
+    ids = wheels.column("wheel_id").to_numpy()
+    for w, m in initial.items():
+        d[ids == int(w)] = float(m.diameter_mm)
+    i = wheels.schema.get_field_index("diameter_mm")
+    return wheels.set_column(i, wheels.schema.field(i), pa.array(d, type=wheels.schema.field(i).type))
 
 
 def _fingerprint(initial: dict) -> str | None:
@@ -329,7 +358,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
     if out is None and client is not None:
         config = with_stored_layout(config, {"shard_wheels": sh.shard_size(config, client)})
     try:
-        wheels = fleet_table(config, sample_fleet(config))
+        wheels = _with_measured_diameters(fleet_table(config, sample_fleet(config)), initial)
         tables, sim_info = simulate_tables(config, out, progress=progress, client=client,
                                            check_invariants=check_invariants, line_method=line_method,
                                            initial=initial)

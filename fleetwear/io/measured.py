@@ -55,8 +55,9 @@ def _bad(path, row, column, value, expected):
     return UserInputError(where, value, expected)
 
 
-def read_measurements(path) -> pd.DataFrame:
-    """The rows of a measurement CSV, checked; a ``form`` attribute says which form it is."""
+def read_measurements(path, allow_empty: bool = False) -> pd.DataFrame:
+    """The rows of a measurement CSV, checked; a ``form`` attribute says which form it is. A
+    file without rows is refused unless ``allow_empty``."""
     path = Path(path)
     if not path.is_file():
         raise UserInputError("measurements", str(path), "an existing CSV file (docs/measurements.md)")
@@ -86,13 +87,20 @@ def read_measurements(path) -> pd.DataFrame:
             i = int(np.argmax(bad))
             raise _bad(path, i + 2, c, v[i], "a whole number" + (" >= 1" if c == "order" else " >= 0"))
         df[c] = v.astype(np.int64)
+    if len(df) == 0 and not allow_empty:
+        raise UserInputError(str(path), "no rows", "at least one measured wheel (an empty survey: "
+                             "allow_empty=True, or no --initial-profiles)")
+    km = df["distance_km"].to_numpy()
+    if (km < 0).any():
+        i = int(np.argmax(km < 0))
+        raise _bad(path, i + 2, "distance_km", float(km[i]), "the wheel's mileage, >= 0 km")
     lo, hi = DIAMETER_RANGE_MM
     d = df["diameter_mm"].to_numpy()
     bad = (d < lo) | (d > hi)
     if bad.any():
         i = int(np.argmax(bad))
         hint = " (this looks like metres: units off by 1000)" if 0.5 < d[i] < 1.5 else ""
-        raise _bad(path, i + 2, "diameter_mm", d[i], f"a diameter in {lo:g}-{hi:g} mm{hint}")
+        raise _bad(path, i + 2, "diameter_mm", float(d[i]), f"a diameter in {lo:g}-{hi:g} mm{hint}")
     size = df["radius_deviation_um" if form == "angle" else "amplitude_um"].to_numpy()
     bad = np.abs(size) > MAX_DEVIATION_UM
     if form == "order":
