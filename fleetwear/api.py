@@ -190,6 +190,13 @@ def report_files(page) -> list[Path]:
     return [page] + ([csv] if csv.is_file() else [])
 
 
+def unlike_runs(results) -> list[str]:
+    """Sentences on the runs of ``results`` that differ from the first in horizon, mileage step
+    or growth model (:func:`fleetwear.reporting.compare.unlike`; the compare page shows them)."""
+    from .reporting.compare import unlike
+    return unlike([r if isinstance(r, FleetResult) else load_run(r) for r in results])
+
+
 def compare(results, path=None, *, field_file=None):
     """Compare runs (:class:`FleetResult` objects or run directories): returns the table
     (pandas, one row per run) and writes the HTML page to ``path`` when given."""

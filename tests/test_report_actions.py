@@ -285,3 +285,25 @@ def test_report_names_every_file_it_wrote(run_dir, tmp_path, capsys):
     assert out.splitlines() == [f"wrote {d / 'report.html'}", f"wrote {d / 'worklist.csv'}"]
     assert main(["report", str(d), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["files"] == [str(d / "report.html"), str(d / "worklist.csv")]
+
+
+def test_compare_says_when_runs_are_not_like_with_like(tmp_path, cfg, capsys):
+    """A what-if of another horizon, step or growth model is named at the top of the page, in the
+    CLI's output and JSON; the life sentence says how far the lives are extrapolated."""
+    import json
+
+    from fleetwear.cli.main import main
+    from fleetwear.reporting.compare import unlike
+    a = with_fleet(write_run(tmp_path / "base", cfg), cfg)
+    other = cfg.with_overrides(horizon_km=cfg.run.horizon_km / 2)
+    b = with_fleet(write_run(tmp_path / "shorter", other), other)
+    assert unlike([load_run(a), load_run(a)]) == []
+    (line,) = unlike([load_run(a), load_run(b)])
+    assert line.startswith("shorter is not like the baseline: a horizon of") and "different spans" in line
+    _, page = compare_runs([a, b])
+    assert '<p class="warning"><b>Not like with like.</b> shorter is not like' in page
+    assert "156 × and 78 × the simulated mileage, so the interval covers the fleet" in page
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path / "cmp.html")]) == 0
+    assert "warning: shorter is not like the baseline" in capsys.readouterr().out
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path / "cmp2.html"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["not_like_with_like"] == [line]

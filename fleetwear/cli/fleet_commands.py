@@ -209,10 +209,12 @@ def cmd_compare(args):
     out.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        table = api.compare([api.load_run(d) for d in dirs], out)
+        runs = [api.load_run(d) for d in dirs]
+        table = api.compare(runs, out)
     rows = [{k: _nan_to_none(v) for k, v in r.items()} for r in table.to_dict(orient="records")]
+    unlike = api.unlike_runs(runs)
     if args.json:
-        emit({"runs": rows, "html": str(out)}, True, None)
+        emit({"runs": rows, "html": str(out), "not_like_with_like": unlike}, True, None)
         return 0
     units = {m[0]: m[2] for m in METRICS}
     shown = table.copy()
@@ -220,7 +222,8 @@ def cmd_compare(args):
     with pd.option_context("display.width", 200, "display.max_columns", None,
                            "display.float_format", "{:.4g}".format):
         text = shown.to_string(index=False)
-    emit({"runs": rows, "html": str(out)}, False, f"{text}\nwrote {out}")
+    notes = "".join(f"\nwarning: {w}" for w in unlike)
+    emit({"runs": rows, "html": str(out), "not_like_with_like": unlike}, False, f"{text}{notes}\nwrote {out}")
     return 0
 
 

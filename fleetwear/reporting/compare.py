@@ -158,10 +158,11 @@ def _ci_words(lo, hi, scale=1.0) -> str:
     return f"95 % CI {_signed(lo * scale)} to {_signed(hi * scale)}"
 
 
-def reading(col: str, name: str, base: str, v, v0, d, lo, hi, lives=None) -> str:
+def reading(col: str, name: str, base: str, v, v0, d, lo, hi, lives=None, horizons=None) -> str:
     """One sentence on the difference of metric ``col`` between run ``name`` (value ``v``)
     and the baseline ``base`` (``v0``): difference ``d``, its 95 % interval ``lo``-``hi``
-    (plain text). ``lives``: ``(observed, wheels)`` of both runs, for the life metrics."""
+    (plain text). ``lives``: ``(observed, wheels)`` of both runs, for the life metrics;
+    ``horizons``: both runs' simulated km, for how far a life is extrapolated."""
     lab = {m[0]: (m[1], m[2]) for m in METRICS}[col]
     if not (np.isfinite(v) and np.isfinite(v0)):
         return f"{name}: {lab[0]} cannot be compared with {base} (no value)."
@@ -193,6 +194,11 @@ def reading(col: str, name: str, base: str, v, v0, d, lo, hi, lives=None) -> str
             (k1, n1), (k0, n0) = lives
             tail = (f"; wheel lives observed: {fmt(k1)} of {fmt(n1)} with {name}, {fmt(k0)} of "
                     f"{fmt(n0)} with {base}, the rest extrapolated")
+        if horizons is not None and col == "mean_life_km" and all(h and np.isfinite(h) for h in horizons):
+            far = [f"{_num3(x / h)} ×" for x, h in zip((v, v0), horizons)]
+            if max(v / horizons[0], v0 / horizons[1]) > 1.0:
+                tail += (f"; the lives are {far[0]} and {far[1]} the simulated mileage, so the interval "
+                         "covers the fleet's sampling, not the extrapolation")
         return f"{head} ({vs}; {ci}{noise}{tail})."
     if col in DB_METRICS:
         what = "mean polygon level" if col.endswith("mean_db") else "95th percentile of the polygon level"
@@ -222,6 +228,29 @@ def _delta_table(table) -> str:
             cells += [fmt(r[col] * scale), f"{_signed(r[col + '_delta'] * scale)} {ci}"]
         rows.append(cells)
     return _table(head, rows, num_cols=range(1, len(head)))
+
+
+def unlike(runs) -> list[str]:
+    """One sentence per run that is not like the baseline (the first run) in what its numbers
+    are taken over: the horizon, the mileage step or the growth model."""
+    def facts(r):
+        s = r.summary.to_dict()
+        step = getattr(getattr(r.config, "run", None), "step_km", None)
+        return {"horizon": s.get("horizon_km"), "step": step, "model": s.get("growth_model")}
+    base, out = facts(runs[0]), []
+    for label, r in list(zip(_labels(runs), runs))[1:]:
+        f, parts = facts(r), []
+        if f["horizon"] != base["horizon"]:
+            parts.append(f"a horizon of {fmt(f['horizon'])} km against {fmt(base['horizon'])} km (polygon "
+                         "levels and observed lives are taken over different spans)")
+        if f["step"] != base["step"]:
+            parts.append(f"a mileage step of {fmt(f['step'])} km against {fmt(base['step'])} km")
+        if f["model"] != base["model"]:
+            parts.append(f"the growth model {f['model']!s} against {base['model']!s}")
+        if parts:
+            out.append(f"{label} is not like the baseline: {'; '.join(parts)}. Its differences below mix "
+                       "the what-if with that.")
+    return out
 
 
 def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RESAMPLES,
@@ -259,6 +288,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
              f"<h1>What-if comparison of {len(runs)} runs</h1>",
              f"<p>Baseline: <b>{esc(base['run'])}</b> (the first run); every difference is a run's "
              "value minus the baseline's.</p>"]
+    parts += [f'<p class="warning"><b>Not like with like.</b> {esc(w)}</p>' for w in unlike(runs)]
     desc = [(esc(r.label), esc(getattr(r.config, "description", "") or "")) for r in runs]
     if any(d for _, d in desc):
         parts.append(_table(["run", "description"], desc))
@@ -269,7 +299,8 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
         for col, *_ in METRICS:
             parts.append('<p class="reading">' + esc(reading(
                 col, r["run"], base["run"], r[col], base[col], r[col + "_delta"],
-                r[col + "_delta_ci_low"], r[col + "_delta_ci_high"], (lives[i], lives[0]))) + "</p>")
+                r[col + "_delta_ci_low"], r[col + "_delta_ci_high"], (lives[i], lives[0]),
+                (r["horizon_km"], base["horizon_km"]))) + "</p>")
     pairs = ", ".join(f"{r['run']}: {'paired' if r['paired_with_first'] else 'independent'}"
                       for _, r in table.iloc[1:].iterrows())
     parts.append(f'<p class="muted">95 % confidence intervals: {n_resamples} bootstrap resamples '

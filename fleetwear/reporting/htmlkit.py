@@ -23,6 +23,7 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; }
 .ok { color: #0a7a2f; font-weight: bold; }
 .fail { color: #b00020; font-weight: bold; }
 .muted { color: #666; font-size: 0.9em; }
+.warning { background: #fff4e5; border-left: 4px solid #e08a00; padding: 0.4em 0.8em; }
 figure { margin: 1.2em 0; }
 figure img { max-width: 100%; border: 1px solid #e4e4e4; }
 figcaption { font-size: 0.9em; color: #444; margin-top: 0.3em; }
