@@ -58,6 +58,10 @@ def test_life_sentence_says_what_is_observed():
     s["life_estimate"]["fully_observed"] = 1126
     assert life_sentence(s, (330.0, 330.0, 330.0)) == \
         "All 1,126 wheel lives observed over 330 simulated days; the mean life is 8.5 years."
+    # more lives than positions: the wheels fitted at replacements are named
+    s["life_estimate"].update(fully_observed=0, positions=1024, fitted_in_run=102)
+    assert life_sentence(s, (330.0, 330.0, 330.0)).startswith(
+        "0 of 1,126 wheel lives (1,024 positions and 102 wheels fitted at replacements) observed")
 
 
 def test_report_opens_with_the_life_sentence(result, run_dir, tmp_path):
@@ -65,7 +69,8 @@ def test_report_opens_with_the_life_sentence(result, run_dir, tmp_path):
     life = result.summary["life_estimate"]
     days = N_STEPS * STEP_KM / result.fleet["daily_km"].to_numpy()
     assert (life["fully_observed"], life["wheels"]) == (0, N_WHEELS + 1)     # wheel 0 replaced once
-    want = (f"0 of {N_WHEELS + 1} wheel lives observed; the "
+    assert (life["positions"], life["fitted_in_run"]) == (N_WHEELS, 1)
+    want = (f"0 of {N_WHEELS + 1} wheel lives ({N_WHEELS} positions and 1 wheel fitted at a replacement) observed; the "
             f"{result.summary['mean_wheel_life_years']:.1f}-year mean life is extrapolated from "
             f"{days.mean():,.0f} simulated days.")
     assert want in page

@@ -183,7 +183,9 @@ def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
         extrapolated, the start one negative), ``life_km``, ``life_years``, ``daily_km``,
         ``observed_install``, ``observed_replacement`` (bool), ``rate_mm_per_km``.
     basis : dict
-        ``wheels``, ``fully_observed``, ``fleet_rate_mm_per_100000_km``, ``daily_km_source``.
+        ``wheels`` (physical wheels: one per position at the start, ``positions``, and one for
+        each fitted at a replacement in the run, ``fitted_in_run``), ``fully_observed``,
+        ``fleet_rate_mm_per_100000_km``, ``daily_km_source``.
     """
     step_km = float(config.run.step_km)
     new_mm, scrap_mm = float(config.fleet.new_diameter_mm), float(config.fleet.scrap_diameter_mm)
@@ -239,7 +241,8 @@ def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
         "rate_mm_per_km": r,
     })
     lives["life_years"] = lives["life_km"] / (365.0 * lives["daily_km"])
-    basis = {"wheels": int(len(lives)),
+    positions = int(np.unique(wheel_ids).size)
+    basis = {"wheels": int(len(lives)), "positions": positions, "fitted_in_run": int(len(lives)) - positions,
              "fully_observed": int((lives["observed_install"] & lives["observed_replacement"]).sum()),
              "fleet_rate_mm_per_100000_km": _num(fleet_rate * 1e5),
              "daily_km_source": source}
@@ -326,7 +329,7 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         mean_y = _num(np.nanmean(life_y)) if np.isfinite(life_y).any() else None
     else:
         mean_km = mean_y = None
-        basis = {"wheels": 0, "fully_observed": 0, "fleet_rate_mm_per_100000_km": None,
+        basis = {"wheels": 0, "positions": 0, "fitted_in_run": 0, "fully_observed": 0, "fleet_rate_mm_per_100000_km": None,
                  "daily_km_source": None}
 
     from ..growth.models import growth_model

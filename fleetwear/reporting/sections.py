@@ -72,12 +72,17 @@ def life_sentence(summary: dict, days) -> str:
     d_txt = f"{days[0]:,.0f} simulated days" if days else f"{fmt(summary.get('horizon_km'))} simulated km"
     if n is None or k is None:
         return f"The run does not say how many wheel lives it observed ({d_txt})."
+    # n counts physical wheels: one per position, and one for each fitted at a replacement
+    fitted = life.get("fitted_in_run") or 0
+    lives = (f"{n:,} wheel lives ({life.get('positions', n - fitted):,} positions and {fitted:,} "
+             f"{'wheel fitted at a replacement' if fitted == 1 else 'wheels fitted at replacements'})"
+             if fitted else f"{n:,} wheel lives")
     if n and k == n:
-        return f"All {n:,} wheel lives observed over {d_txt}; the mean life is {_years(years)} years."
+        return f"All {lives} observed over {d_txt}; the mean life is {_years(years)} years."
     if k == 0:
-        return (f"{k:,} of {n:,} wheel lives observed; the {_years(years)}-year mean life is "
+        return (f"{k:,} of {lives} observed; the {_years(years)}-year mean life is "
                 f"extrapolated from {d_txt}.")
-    return (f"{k:,} of {n:,} wheel lives observed; the other {n - k:,} are extrapolated: the "
+    return (f"{k:,} of {lives} observed; the other {n - k:,} are extrapolated: the "
             f"{_years(years)}-year mean life rests on {d_txt}.")
 
 
