@@ -73,7 +73,7 @@ def main(argv=None) -> int:
              f"computed by fleetwear at commit {commit} ({src}); scripts/make_previous_path_rows.py",
              ",".join(COLUMNS)]
     for row in lc[list(COLUMNS)].itertuples(index=False):
-        lines.append(",".join("" if (isinstance(v, float) and np.isnan(v)) or v is None or v is np.nan
+        lines.append(",".join("" if v is None or v is pd.NA or (isinstance(v, float) and np.isnan(v))
                               else (repr(float(v)) if isinstance(v, float) else str(int(v) if not isinstance(v, str) else v))
                               for v in row))
     out.write_text("\n".join(lines) + "\n")

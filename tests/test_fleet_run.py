@@ -304,7 +304,8 @@ def test_report_rebuild(run_a, tmp_path):
     out = run_a[0]
     (out / "report.html").unlink()
     rc, stdout = call(["report", str(out), "--json"])
-    assert rc == 0 and json.loads(stdout) == {"report": str(out / "report.html")}
+    assert rc == 0 and json.loads(stdout) == {"report": str(out / "report.html"),
+                                              "files": [str(out / "report.html"), str(out / "worklist.csv")]}
     assert "Run report: tiny" in (out / "report.html").read_text(encoding="utf-8")
     assert sorted(p.name for p in out.iterdir()) == sorted(sim.RUN_FILES)
     with pytest.raises(UserInputError, match="run directory"):

@@ -159,7 +159,7 @@ def test_metadata_describes_every_column(run_dir, reader):
     assert lc["frequency_hz"]["unit"] == "Hz" and "self_excited" in lc["frequency_hz"]["null"]
     assert set(k for k, c in lc.items() if "null" in c) == {"frequency_hz", "dominant_order"}
     dev = described(run_dir, "profiles", reader)["deviation_um"]
-    assert dev["unit"] == "µm" and "512 samples of r(θ) − r̄ [µm] at θ_k = 2πk/512, k = 0..511" \
+    assert dev["unit"] == "µm" and "512 samples of r(θ) − r̄ [µm] at θ_k = 2π (k + ½)/512, k = 0 .. 512 − 1" \
         in dev["description"]
     assert read_metadata(run_dir / "lifecycle.parquet")[COLUMNS_KEY] == json.dumps(lc, ensure_ascii=False)
 

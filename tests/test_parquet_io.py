@@ -223,7 +223,7 @@ def test_writer_adds_the_column_descriptions(tmp_path, cfg):
     assert desc == column_descriptions(LIFECYCLE_SCHEMA) and list(desc) == LIFECYCLE_SCHEMA.names
     assert desc["order_levels_db"]["unit"] == "dB re 1 µm"
     assert column_descriptions(profiles_schema(64))["deviation_um"]["description"].startswith(
-        "64 samples of r(θ) − r̄ [µm] at θ_k = 2πk/64, k = 0..63")
+        "64 samples of r(θ) − r̄ [µm] at θ_k = 2π (k + ½)/64, k = 0 .. 64 − 1 (bin centres")
     other = pa.schema([pa.field("x", pa.float64(), nullable=False)])
     assert column_descriptions(other) is None
     assert column_descriptions(LIFECYCLE_SCHEMA.remove(0)) is None      # not the fleet table's columns

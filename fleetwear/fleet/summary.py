@@ -50,8 +50,7 @@ jump left out; the fleet's pooled rate where r is not > 0): installed new at
 ``x(first) − (new − D(first)) / r``, scrapped at ``x(last) + (D(last) − scrap) / r``. The
 mean is over all wheels seen; years use each position's daily km (a ``daily_km`` column,
 the ``daily_km`` argument, or ``E[operation.daily_km]``, in that order). ``life_estimate``
-says how many lives were fully observed.
-"""
+says how many lives were fully observed, of how many wheels (positions and fitted)."""
 from __future__ import annotations
 
 import json
@@ -67,13 +66,12 @@ FIELD_SPEED_TOLERANCE_KMH = 5.0
 FIELD_DIAMETER_TOLERANCE_MM = 10.0
 """Half-width of the diameter window of the field check [mm]."""
 
-DIAMETER_BAND_MM = 20.0
-"""Width of the diameter bands of ``dominant_order_by_diameter_band`` [mm]."""
+DIAMETER_BAND_MM = 20.0  # width of the diameter bands of ``dominant_order_by_diameter_band`` [mm]
 
-SUMMARY_KEYS = ("config_name", "growth_model", "growth_model_kind", "wheels", "horizon_km", "reprofilings_per_wheel_per_million_km",
-                "replacements_per_wheel_per_million_km", "mean_wheel_life_km",
-                "mean_wheel_life_years", "share_self_excited", "dominant_order_by_diameter_band",
-                "field_check", "polygon_level_db", "wall_time_s", "nonfinite_wheels")
+SUMMARY_KEYS = ("config_name", "growth_model", "growth_model_kind", "wheels", "horizon_km",
+                "reprofilings_per_wheel_per_million_km", "replacements_per_wheel_per_million_km", "mean_wheel_life_km",
+                "mean_wheel_life_years", "share_self_excited", "dominant_order_by_diameter_band", "field_check",
+                "polygon_level_db", "wall_time_s", "nonfinite_wheels")
 """Keys every summary has (more may follow)."""
 
 LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_since_reprofile_km", "diameter_mm",
@@ -183,9 +181,8 @@ def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
         extrapolated, the start one negative), ``life_km``, ``life_years``, ``daily_km``,
         ``observed_install``, ``observed_replacement`` (bool), ``rate_mm_per_km``.
     basis : dict
-        ``wheels`` (physical wheels: one per position at the start, ``positions``, and one for
-        each fitted at a replacement in the run, ``fitted_in_run``), ``fully_observed``,
-        ``fleet_rate_mm_per_100000_km``, ``daily_km_source``.
+        ``wheels`` (= ``positions`` + ``fitted_in_run``, the wheels fitted at replacements),
+        ``fully_observed``, ``fleet_rate_mm_per_100000_km``, ``daily_km_source``.
     """
     step_km = float(config.run.step_km)
     new_mm, scrap_mm = float(config.fleet.new_diameter_mm), float(config.fleet.scrap_diameter_mm)
@@ -241,8 +238,8 @@ def wheel_lives(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
         "rate_mm_per_km": r,
     })
     lives["life_years"] = lives["life_km"] / (365.0 * lives["daily_km"])
-    positions = int(np.unique(wheel_ids).size)
-    basis = {"wheels": int(len(lives)), "positions": positions, "fitted_in_run": int(len(lives)) - positions,
+    basis = {"wheels": int(len(lives)), "positions": int(np.unique(wheel_ids).size),
+             "fitted_in_run": int(len(lives) - np.unique(wheel_ids).size),
              "fully_observed": int((lives["observed_install"] & lives["observed_replacement"]).sum()),
              "fleet_rate_mm_per_100000_km": _num(fleet_rate * 1e5),
              "daily_km_source": source}
@@ -329,8 +326,8 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         mean_y = _num(np.nanmean(life_y)) if np.isfinite(life_y).any() else None
     else:
         mean_km = mean_y = None
-        basis = {"wheels": 0, "positions": 0, "fitted_in_run": 0, "fully_observed": 0, "fleet_rate_mm_per_100000_km": None,
-                 "daily_km_source": None}
+        basis = {"wheels": 0, "positions": 0, "fitted_in_run": 0, "fully_observed": 0,
+                 "fleet_rate_mm_per_100000_km": None, "daily_km_source": None}
 
     from ..growth.models import growth_model
     return {
