@@ -62,6 +62,28 @@ def test_force_refuses_a_directory_with_files_a_run_does_not_write(tmp_path, cfg
     assert digest(copy) == {**digest(good_run), "notes.md": hashlib.sha256(b"mine").hexdigest()}
 
 
+@pytest.mark.parametrize("where", ["lifecycle.parquet/shard=0/my-notes.txt", "lifecycle.parquet/analysis.csv",
+                                   "checkpoints/plot.png", ".thesis.tmp", "events.parquet/shard=0/part-000000.csv"])
+def test_force_walks_the_whole_tree_it_would_remove(tmp_path, cfg, good_run, capsys, where):
+    """A user's file anywhere under a run directory, or a hidden .tmp that is not the run's own,
+    keeps --force from replacing it; the run's own files alone do not."""
+    import shutil
+    from fleetwear.fleet.outdir import foreign_entries
+    copy = tmp_path / "run"
+    shutil.copytree(good_run, copy)
+    assert foreign_entries(copy) == []
+    target = copy / where
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text("mine")
+    assert foreign_entries(copy) == [where]
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    rc = main(["run", str(toml), "--out", str(copy), "--force", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and where in err and err.count("\n") == 1, err
+    assert target.read_text() == "mine"
+
+
 @pytest.mark.parametrize("failure", [MemoryError, KeyboardInterrupt])
 def test_a_failed_replacement_keeps_the_old_run(tmp_path, cfg, good_run, monkeypatch, failure):
     import shutil

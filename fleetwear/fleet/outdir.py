@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 from pathlib import Path
 
 from ..engine.line import DEFAULT_LINE_METHOD
@@ -32,6 +33,38 @@ def is_run_record(info) -> bool:
         isinstance(info.get("config_fingerprint"), str) and "complete" in info
 
 
+_TABLE_DIRS = ("lifecycle.parquet", "events.parquet", "profiles.parquet")
+_PART = re.compile(r"part-\d+\.parquet|\.part-.*\.tmp")
+_SHARD = re.compile(r"shard=\d+")
+_CHECKPOINT = re.compile(r"shard-\d+\.npz|\.shard-.*\.tmp")
+
+
+def foreign_entries(path: Path) -> list[str]:
+    """Everything under the run directory ``path`` that a run does not write (relative paths):
+    the whole tree is walked, not only its top level, and a hidden ``.tmp`` file counts as the
+    run's only when it is the temporary of one of the run's own files."""
+    out = []
+    for e in sorted(path.iterdir()):
+        name = e.name
+        if name.startswith(".") and name.endswith(".tmp"):
+            if not any(name.startswith(f".{f}.") for f in RUN_FILES + (ck.CHECKPOINT_DIR,)):
+                out.append(name)
+        elif name not in RUN_ENTRIES or e.is_symlink():
+            out.append(name)
+        elif name in _TABLE_DIRS and e.is_dir():
+            for s in sorted(e.iterdir()):
+                if not (_SHARD.fullmatch(s.name) and s.is_dir() and not s.is_symlink()):
+                    out.append(f"{name}/{s.name}")
+                    continue
+                out += [f"{name}/{s.name}/{p.name}" for p in sorted(s.iterdir())
+                        if not (_PART.fullmatch(p.name) and p.is_file())]
+        elif name == ck.CHECKPOINT_DIR and e.is_dir():
+            out += [f"{name}/{p.name}" for p in sorted(e.iterdir()) if not (_CHECKPOINT.fullmatch(p.name) and p.is_file())]
+        elif e.is_dir() and name not in _TABLE_DIRS + (ck.CHECKPOINT_DIR,):
+            out.append(f"{name}/")            # a run writes this name as a file, not a directory
+    return out
+
+
 def _why_not_replaceable(path: Path) -> str | None:
     """None if ``--force`` may replace ``path`` (an empty directory, or a run directory
     holding only what a run writes); else why not."""
@@ -46,8 +79,7 @@ def _why_not_replaceable(path: Path) -> str | None:
         info = None
     if not is_run_record(info):
         return "not a run directory (no run.json written by `fleetwear run`)"
-    foreign = [e.name for e in entries if e.name not in RUN_ENTRIES
-               and not (e.name.startswith(".") and e.name.endswith(".tmp"))]
+    foreign = foreign_entries(path)
     if foreign:
         shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
         return f"it also holds files a run does not write ({shown})"
