@@ -147,6 +147,19 @@ def test_demo_writes_its_own_directory():
     assert os.path.normpath(os.path.join(demo.out, "crh3-fleet")) != str(DEFAULT_REPORTS_DIR / "crh3-fleet")
 
 
+def test_demo_checks_its_fleet_folder_before_any_work(tmp_path, capsys, monkeypatch):
+    from fleetwear.analysis import paper
+    calls = []
+    monkeypatch.setattr(paper, "reproduce", lambda *a, **k: calls.append(a) or {})
+    (tmp_path / "crh3-fleet").mkdir()
+    (tmp_path / "crh3-fleet" / "notes.md").write_text("mine")
+    rc = main(["demo", "--out", str(tmp_path), "--no-progress", "--wheels", "8", "--horizon-km", "10000"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "not a run directory" in err and "--force" not in err, err
+    assert calls == [] and not (tmp_path / "stability").exists()       # nothing done, nothing written
+    assert (tmp_path / "crh3-fleet" / "notes.md").read_text() == "mine"
+
+
 @pytest.mark.parametrize("name", ["../../../tmp/x", "a/b", "..", ".hidden", "x\\y"])
 def test_a_config_name_is_one_path_part(name):
     with pytest.raises(UserInputError, match="^name: .*one path part"):

@@ -97,6 +97,12 @@ def cmd_demo(args):
     if not args.no_fleet:  # the shipped config with --wheels/--horizon-km, checked before any work
         cfg = api.load_config(demo_config_path(), wheels=args.wheels, horizon_km=args.horizon_km)
     out = check_writable(args.out, "--out", directory=True)
+    if cfg is not None and (out / cfg.name).exists():     # the fleet run replaces an earlier demo run there
+        from ..fleet.outdir import why_not_replaceable
+        why = why_not_replaceable(out / cfg.name)
+        if why is not None:
+            raise UserInputError("--out", str(out / cfg.name), "a folder that holds only an earlier demo run "
+                                 f"(move your files out of it, or give another --out); refusing this one: {why}")
     show = not args.no_progress
     stages = ["stability figure"] + ["paper figures"] * (not args.no_paper) + ["fleet run"] * (cfg is not None)
     if show and len(stages) > 1 and not _taichi.is_initialised():

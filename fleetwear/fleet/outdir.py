@@ -65,7 +65,7 @@ def foreign_entries(path: Path) -> list[str]:
     return out
 
 
-def _why_not_replaceable(path: Path) -> str | None:
+def why_not_replaceable(path: Path) -> str | None:
     """None if ``--force`` may replace ``path`` (an empty directory, or a run directory
     holding only what a run writes); else why not."""
     if path.is_symlink() or not path.is_dir():
@@ -99,7 +99,7 @@ def check_out_dir(out_dir, force: bool = False) -> Path:
         if not force:
             raise UserInputError("--out", str(out), "a directory that does not exist yet "
                                  "(pass --force to replace an earlier run)")
-        why = _why_not_replaceable(out)
+        why = why_not_replaceable(out)
         if why is not None:
             raise UserInputError("--out", str(out), f"with --force, an earlier run directory or an "
                                  f"empty directory; refusing to replace this one: {why}")
