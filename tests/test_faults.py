@@ -132,6 +132,34 @@ def copy_of(reference, tmp_path):
     return make
 
 
+def unrecorded(run_dir):
+    """``run_dir`` as a run from before run.json recorded its files."""
+    info = json.loads((run_dir / "run.json").read_text())
+    info.pop("files")
+    (run_dir / "run.json").write_text(json.dumps(info))
+    return run_dir
+
+
+@pytest.mark.parametrize("damage", ["part deleted", "wheels.parquet deleted", "part added", "summary cut"])
+def test_a_damaged_complete_run_is_never_read_as_whole(copy_of, capsys, damage):
+    """run.json records every file of a complete run with its size; load_run, report and
+    compare refuse a run whose files are not those, naming the file."""
+    run = copy_of(damage.replace(" ", "-"))
+    parts = dataset_files(run / "lifecycle.parquet")
+    target = {"part deleted": parts[-1], "wheels.parquet deleted": run / "wheels.parquet",
+              "part added": parts[0].with_name("part-999999.parquet"), "summary cut": run / "summary.json"}[damage]
+    if damage == "part added":
+        shutil.copy(parts[0], target)
+    elif damage == "summary cut":
+        target.write_text(target.read_text()[:100])
+    else:
+        target.unlink()
+    needle = {"part added": "did not record", "summary cut": "bytes the run wrote"}.get(damage, "missing")
+    one_line_error(*cli(["report", run], capsys), str(target), needle, "--force")
+    with pytest.raises(fleetwear.errors.UserInputError, match="damaged run directory"):
+        fleetwear.load_run(run)
+
+
 def test_bad_files_give_one_line_and_exit_2(copy_of, reference, tmp_path, capsys):
     html = tmp_path / "cmp.html"
     one_line_error(*cli(["report", tmp_path / "missing"], capsys), "missing", "run directory")
@@ -140,21 +168,24 @@ def test_bad_files_give_one_line_and_exit_2(copy_of, reference, tmp_path, capsys
     part = dataset_files(cut / "lifecycle.parquet")[0]
     data = part.read_bytes()
     part.write_bytes(data[:len(data) // 2])
-    one_line_error(*cli(["report", cut], capsys), str(part), "truncated or corrupt")
+    one_line_error(*cli(["report", cut], capsys), str(part), "damaged run directory", "--force")
     one_line_error(*cli(["compare", reference, cut, "--out", html], capsys), str(part))
+    # the same in a run from before run.json recorded its files: the reader finds it
+    unrecorded(cut)
+    one_line_error(*cli(["report", cut], capsys), str(part), "truncated or corrupt")
     # a foreign Parquet file: valid, but without fleetwear metadata
-    foreign = copy_of("foreign")
+    foreign = unrecorded(copy_of("foreign"))
     part = dataset_files(foreign / "events.parquet")[0]
     pq.write_table(pa.table({"x": [1, 2]}), part)
     one_line_error(*cli(["report", foreign], capsys), str(part), "without fleetwear metadata")
     # fleetwear metadata but not our columns
-    wrong = copy_of("wrong")
+    wrong = unrecorded(copy_of("wrong"))
     part = dataset_files(wrong / "lifecycle.parquet")[0]
     meta = pq.read_metadata(part).metadata
     pq.write_table(pa.table({"wheel_id": [1]}).replace_schema_metadata(meta), part)
     one_line_error(*cli(["compare", reference, wrong, "--out", html], capsys), "without the columns")
     # a dataset directory with no parts at all
-    empty = copy_of("empty")
+    empty = unrecorded(copy_of("empty"))
     shutil.rmtree(empty / "lifecycle.parquet")
     (empty / "lifecycle.parquet").mkdir()
     one_line_error(*cli(["report", empty], capsys), "shard=*/part-*.parquet")

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,6 +91,46 @@ class ShardState:
               "speed_kmh")
 
 
+RECORDED_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet", "summary.json")
+"""What a complete run's ``run.json`` records, file by file with its size (``files``): the tables'
+parts, the sampled fleet and the summary (the report and its worklist are rewritten by
+``fleetwear report`` and are not part of the record)."""
+
+
+def committed_files(run_dir) -> dict[str, int]:
+    """Every file of :data:`RECORDED_FILES` under ``run_dir`` (a table's parts one by one), by
+    path relative to it, with its size [bytes]."""
+    root = Path(run_dir)
+    out = {}
+    for name in RECORDED_FILES:
+        p = root / name
+        files = sorted(q for q in p.rglob("*.parquet") if not q.name.startswith(".")) if p.is_dir() else [p]
+        out.update({str(q.relative_to(root)): q.stat().st_size for q in files if q.is_file()})
+    return out
+
+
+def check_committed_files(run_dir, info: dict) -> None:
+    """A complete run's files are those its ``run.json`` recorded (:func:`committed_files`):
+    none missing, none of another size, no part that the run did not write. Else a one-line
+    :class:`UserInputError` that names the file and the way on. A run from before the record
+    (no ``files`` in ``run.json``) is not checked."""
+    recorded = info.get("files") if isinstance(info, dict) else None
+    if not isinstance(recorded, dict):
+        return
+    now = committed_files(run_dir)
+    again = "a damaged run directory; run it again with `fleetwear run CONFIG --out DIR --force`"
+    for rel, size in recorded.items():
+        path = Path(run_dir) / rel
+        if rel not in now:
+            raise UserInputError(str(path), "missing", f"the file the run wrote ({size:,} bytes): {again}")
+        if now[rel] != size:
+            raise UserInputError(str(path), f"{now[rel]:,} bytes", f"the {size:,} bytes the run wrote: {again}")
+    extra = sorted(set(now) - set(recorded))
+    if extra:
+        raise UserInputError(str(Path(run_dir) / extra[0]), "a file the run did not record",
+                             f"only the run's own parts: {again}")
+
+
 def checkpoint_path(run_dir, shard: int) -> Path:
     return Path(run_dir) / CHECKPOINT_DIR / f"shard-{int(shard):05d}.npz"
 
@@ -118,8 +159,10 @@ def load_checkpoint(run_dir, shard: int, wheel_id, fingerprint: str) -> ShardSta
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise UserInputError(str(path), str(exc).splitlines()[0], "a checkpoint written by fleetwear") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        # one checkpoint per shard is kept: there is no earlier one to fall back on
+        raise UserInputError(str(path), f"a damaged checkpoint ({str(exc).splitlines()[0]})",
+                             "a checkpoint written by fleetwear: start the run again with --force") from None
     if int(d.get("format", -1)) != _CHECKPOINT_FORMAT or str(d["fingerprint"]) != fingerprint:
         raise UserInputError(str(path), "a checkpoint of another config",
                              "a checkpoint of this run's config (start again with --force)")
@@ -147,7 +190,7 @@ def committed_steps(run_dir, n_shards: int | None = None) -> int:
         try:
             with np.load(path, allow_pickle=False) as z:
                 steps.append(int(z["next_step"]))
-        except (OSError, ValueError, KeyError, EOFError):
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return 0
     if not steps or (n_shards is not None and len(steps) < n_shards):
         return 0

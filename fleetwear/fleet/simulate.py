@@ -378,7 +378,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
             if before_complete is not None:
                 before_complete(result)
             umask_permissions(out)
-            ck.write_run_info(out, {**info, "complete": True})
+            ck.write_run_info(out, {**info, "complete": True, "files": ck.committed_files(out)})
             shutil.rmtree(out / ck.CHECKPOINT_DIR, ignore_errors=True)   # the run is final now
             drop_set_aside(out, info)
     except BaseException:

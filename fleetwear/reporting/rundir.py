@@ -8,8 +8,10 @@ optional here: a missing events file means no events, a missing summary is recom
 partitioned datasets (``lifecycle.parquet/shard=K/part-S.parquet``) as ``fleetwear run``
 writes them, or single Parquet files; both read the same
 (:func:`fleetwear.io.parquet.read_table`). ``run.json`` says whether the run is complete;
-an incomplete (interrupted) run is refused (:func:`check_run_dir`). Missing, truncated or
-foreign Parquet files are a one-line :class:`~fleetwear.errors.UserInputError`.
+an incomplete (interrupted) run is refused (:func:`check_run_dir`), and so is a complete one
+whose files are not those its ``run.json`` recorded
+(:func:`fleetwear.fleet.checkpoint.check_committed_files`). Missing, truncated or foreign
+Parquet files are a one-line :class:`~fleetwear.errors.UserInputError`.
 """
 from __future__ import annotations
 
@@ -102,7 +104,7 @@ def check_run_dir(path, where: str = "DIR", allow_incomplete: bool = False) -> P
     """``path`` as a Path if it is a complete run directory; else a one-line
     :class:`UserInputError`: no such directory, no ``lifecycle.parquet``, or an
     interrupted run (``run.json`` with ``"complete": false``)."""
-    from ..fleet.checkpoint import read_run_info
+    from ..fleet.checkpoint import check_committed_files, read_run_info
     d = Path(path)
     if not d.is_dir() or not (d / LIFECYCLE_FILE).exists():
         raise UserInputError(where, str(d), "a run directory written by `fleetwear run` "
@@ -111,6 +113,8 @@ def check_run_dir(path, where: str = "DIR", allow_incomplete: bool = False) -> P
     if info is not None and not info.get("complete") and not allow_incomplete:
         raise UserInputError(where, str(d), "a complete run; this one is incomplete (interrupted): "
                              "finish it with `fleetwear run CONFIG --out DIR --resume`")
+    if info is not None and info.get("complete"):
+        check_committed_files(d, info)       # a deleted, cut or added part: never read as whole
     return d
 
 
