@@ -222,6 +222,9 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     from fleetwear.fleet.shards import _read_committed
     old = tmp_path / "old"
     shutil.copytree(run_dir, old)
+    info = json.loads((old / "run.json").read_text())
+    info.pop("files")                     # a run from before run.json recorded its files
+    (old / "run.json").write_text(json.dumps(info))
     for name in DATASETS:
         for d in sorted((old / f"{name}.parquet").iterdir()):
             d.rename(d.with_name(f"shard={int(d.name.split('=')[1]):05d}"))

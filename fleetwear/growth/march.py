@@ -41,13 +41,18 @@ from .window import (MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, growth
                      probe_phase)
 
 
+def unit_phasor(z, where_zero=1.0) -> np.ndarray:
+    """``z / |z|`` (the phase of each coefficient as a unit complex number), ``where_zero`` where z is 0."""
+    amp = np.abs(z)
+    return np.where(amp > 0, z / np.where(amp > 0, amp, 1.0), where_zero)
+
+
 def probe_coefficients(r, numerics: GrowthNumerics) -> np.ndarray:
     """The probe added to orders 1..M of profile coefficients ``r`` (n, M) [m]: amplitude
     ``max(probe_m, probe_fraction |r_m|)``, at ``2π frac(m φ)`` (φ the golden ratio) from the
     order's own phase, so that turning the wheel's angle origin turns the probe with it."""
     amp = np.abs(r)
-    own = np.where(amp > 0, r / np.where(amp > 0, amp, 1.0), 1.0)
-    phase = np.multiply(own, probe_phase(np.arange(1, r.shape[-1] + 1)))
+    phase = np.multiply(unit_phasor(r), probe_phase(np.arange(1, r.shape[-1] + 1)))
     return np.maximum(numerics.probe_m, numerics.probe_fraction * amp) * phase
 
 
@@ -127,8 +132,7 @@ def rate_departure(r, w, memory: "SubstepMemory", act, orders: int) -> np.ndarra
 
 def coherent_bound_update(r, w, n):
     """``|r_m| ← |r_m| + |w_m| n`` at the phase of r_m (the bound; a zero order takes w's phase)."""
-    amp = np.abs(r)
-    unit = np.where(amp > 0, r / np.where(amp > 0, amp, 1.0), -w / np.maximum(np.abs(w), 1e-300))
+    unit = unit_phasor(r, -w / np.maximum(np.abs(w), 1e-300))
     return r + unit * np.abs(w) * np.asarray(n, dtype=float)[:, None]
 
 

@@ -27,9 +27,12 @@ further than its creep-reversal amplitude) except the two orders
 next to f1/f2, whose amplitudes follow ``da/dn = γ(u, a) a`` (midpoint rule over
 ``substeps``), keeping their phase.
 
-Not carried (``docs/wear.md`` §12 measures what that costs): the pairs (N − a, a) that a locked
-line drives parametrically, harmonics and sum orders, and the subcritical hysteresis (a cell is
-self-excited where steady sliding is unstable).
+Not carried (``docs/wear.md`` §12 measures what that costs): what the locked line does to the
+other orders (the closed loop's gains about the locked state, the half order N/2 and the
+sideband N + N/2 it grows, and their saturation, which is not linear), and the subcritical
+hysteresis (a cell is self-excited where steady sliding is unstable). So the reduced model
+follows the closed loop while the polygons grow (to 20,000 km within issue 21's criteria) and
+not after: it is experimental, not the fleet's default.
 
 Tables are built on demand, once per cell, and kept by content hash in memory and in the cache
 directory (``FLEETWEAR_CACHE``, default ``~/.cache/fleetwear``).
@@ -56,7 +59,7 @@ def march_step(tables: WheelTables, r, revolutions, f2_hz, substeps):
     """Orders 1..M of ``r`` (n, M) [m] after ``revolutions`` (n,): linear ``e^(−G n)`` for every
     order, the describing function for the two next to an excited wheel's line (module docstring).
     Returns (r, locked (n,) bool, line_hz (n,))."""
-    from .march import closed_loop_update
+    from .march import closed_loop_update, unit_phasor
     n = np.asarray(revolutions, dtype=float)
     out = closed_loop_update(r, tables.gain, 0.0, n)   # the orders next to the line are replaced below
     with np.errstate(divide="ignore"):
@@ -82,8 +85,7 @@ def march_step(tables: WheelTables, r, revolutions, f2_hz, substeps):
         for _ in range(substeps):
             half = a * np.exp(0.5 * dn * interp_rows(curve, sub.amplitude_m, a))
             a = a * np.exp(dn * interp_rows(curve, sub.amplitude_m, half))
-        phase = np.where(np.abs(start) > 0, start / np.where(np.abs(start) > 0, np.abs(start), 1.0), 1.0)
-        out[ex[ok], col[ok]] = (a * phase)[ok]
+        out[ex[ok], col[ok]] = (a * unit_phasor(start))[ok]
         # the line locks onto the larger of the two orders where its single-order window locked
         now = ok & (interp_rows(sub.along_place(sub.locked, u[:, j]), sub.amplitude_m, a) >= 0.5) & (a > best)
         best = np.where(now, a, best)
@@ -98,10 +100,11 @@ SUBSTEPS = 20
 
 def advance(tables: ReducedTables, batch, profiles, distance_km, engine=None, substeps: int = SUBSTEPS):
     """March every wheel of ``batch`` over ``distance_km`` (n,) [km] by the reduced model
-    (``substeps`` for the orders next to the line), ``profiles`` in place; returns :class:`~fleetwear.growth.march.StepOutcome` (no windows)."""
+    (``substeps`` for the orders next to the line), ``profiles`` in place; returns
+    :class:`~fleetwear.growth.march.StepOutcome` (no windows)."""
     from .march import StepOutcome, wear_profiles
     n = batch.n_wheels
-    at = replace_diameter(batch, profiles.diameter_m)
+    at = dataclasses.replace(batch, diameter_m=profiles.diameter_m.copy())     # the wear moves them
     wt = tables.at(at, engine)
     coeffs = order_coefficients(profiles.deviation_m)
     top = MAX_MARCHED_ORDER + 1
@@ -112,7 +115,3 @@ def advance(tables: ReducedTables, batch, profiles, distance_km, engine=None, su
     zeros = np.zeros(n, dtype=np.int16)
     return StepOutcome(mean, zeros, zeros.copy(), wt.excited, line, locked)
 
-
-def replace_diameter(batch, diameter_m):
-    """``batch`` at the profiles' diameters (the wear moves them)."""
-    return dataclasses.replace(batch, diameter_m=np.asarray(diameter_m, dtype=float).copy())

@@ -143,7 +143,7 @@ def _linear_part(params, grid: ReducedGrid, node):
 
 
 def _describing(params, grid: ReducedGrid, cells, engine, reference):
-    """γ(u, a) and the lock flags of every excited cell of ``cells`` (list of dicts with node and
+    """γ(u, a) (cells, U, A) and the lock flags of every excited cell of ``cells`` (list of dicts with node and
     f1), from one batch of the windows of ``reference`` (the closed loop) on single-order profiles."""
     from ..engine.batch import WheelBatch
     from .numerics import GrowthNumerics
@@ -173,8 +173,7 @@ def _describing(params, grid: ReducedGrid, cells, engine, reference):
         theta = np.mod(theta + win.end_state.theta_rad[:k], 2.0 * np.pi)     # the next window goes on from there
     w = win.wear_m[np.arange(k), rows[:, 4].astype(int)]
     growth = (-np.real(w) / rows[:, 5]).reshape(len(cells), place.size, amp.size)
-    locked = np.asarray(win.locked, dtype=bool).reshape(len(cells), place.size, amp.size)
-    return place, amp, growth, locked
+    return growth, np.asarray(win.locked, dtype=bool).reshape(len(cells), place.size, amp.size)
 
 
 def build_cells(params, grid: ReducedGrid, nodes, reference, engine=None) -> list[CellTable]:
@@ -191,7 +190,7 @@ def build_cells(params, grid: ReducedGrid, nodes, reference, engine=None) -> lis
         if engine is None:
             from ..engine.taichi_engine import default_engine
             engine = default_engine(params)
-        _, _, g, lk = _describing(params, grid, [{"node": nodes[i], "f1": parts[i][1]} for i in excited], engine,
+        g, lk = _describing(params, grid, [{"node": nodes[i], "f1": parts[i][1]} for i in excited], engine,
                                 reference)
         growth[excited], locked[excited] = g, lk
     return [CellTable(float(node[0]), float(node[1]), float(node[2]), bool(part[0]), float(part[1]), float(part[2]),
