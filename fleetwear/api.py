@@ -162,10 +162,12 @@ def load_run(run_dir) -> FleetResult:
     return read(run_dir)
 
 
-def report(result, path=None, *, field_file=None, growth_map=None) -> Path:
+def report(result, path=None, *, field_file=None, growth_map=None, force: bool = False) -> Path:
     """Write the self-contained HTML report of ``result`` (a :class:`FleetResult` or a run
     directory) to ``path`` (default: ``report.html`` in its run directory); returns the path.
-    ``growth_map``: a ``fleetwear growth-map`` Parquet file, drawn in its own section."""
+    ``growth_map``: a ``fleetwear growth-map`` Parquet file, drawn in its own section. A page or
+    worklist there that fleetwear did not write (or an annotated worklist) is replaced only with
+    ``force``."""
     from .reporting.html import write_report
     from .reporting.rundir import DEFAULT_FIELD_FILE
     if not isinstance(result, FleetResult):
@@ -178,7 +180,7 @@ def report(result, path=None, *, field_file=None, growth_map=None) -> Path:
         from .io.analysis import read_growth_map
         read_growth_map(growth_map)            # a bad file: one line, before anything is written
     return write_report(result, path, field_file=DEFAULT_FIELD_FILE if field_file is None else field_file,
-                        growth_map=growth_map)
+                        growth_map=growth_map, force=force)
 
 
 def report_files(page) -> list[Path]:
@@ -197,11 +199,15 @@ def unlike_runs(results) -> list[str]:
     return unlike([r if isinstance(r, FleetResult) else load_run(r) for r in results])
 
 
-def compare(results, path=None, *, field_file=None):
+def compare(results, path=None, *, field_file=None, force: bool = False):
     """Compare runs (:class:`FleetResult` objects or run directories): returns the table
-    (pandas, one row per run) and writes the HTML page to ``path`` when given."""
+    (pandas, one row per run) and writes the HTML page to ``path`` when given (a file there that
+    fleetwear did not write is replaced only with ``force``)."""
+    from .io.paths import check_replaceable
     from .reporting.compare import compare_runs
     from .reporting.rundir import DEFAULT_FIELD_FILE
+    if path is not None:
+        check_replaceable(path, "path", force)
     table, text = compare_runs(list(results), field_file=DEFAULT_FIELD_FILE if field_file is None else field_file)
     if path is not None:
         from .io.atomic import atomic_replace

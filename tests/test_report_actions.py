@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -312,3 +313,39 @@ def test_compare_says_when_runs_are_not_like_with_like(tmp_path, cfg, capsys):
     assert "warning: shorter is not like the baseline" in capsys.readouterr().out
     assert main(["compare", str(a), str(b), "--out", str(tmp_path / "cmp2.html"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["not_like_with_like"] == [line]
+
+
+def test_nothing_of_the_users_is_overwritten(run_dir, tmp_path, capsys):
+    """compare --out, report (its page and an annotated worklist) and bifurcation --out refuse to
+    replace a file fleetwear did not write, in one line before any work; --force replaces it;
+    a file fleetwear wrote is replaced without a word."""
+    import shutil
+
+    from fleetwear.cli.main import main
+    from fleetwear.io.paths import written_by_fleetwear
+    d = tmp_path / "run"
+    shutil.copytree(run_dir, d)
+    mine = tmp_path / "notes.html"
+    mine.write_text("<html>my notes</html>")
+    assert main(["compare", str(d), str(d), "--out", str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--force" in err and mine.read_text() == "<html>my notes</html>"
+    assert main(["compare", str(d), str(d), "--out", str(mine), "--force"]) == 0 and written_by_fleetwear(mine)
+    assert main(["compare", str(d), str(d), "--out", str(mine)]) == 0          # ours now: replaced
+    # the report: once written, again unchanged; an annotated worklist is kept
+    for name in ("report.html", "worklist.csv"):
+        (d / name).unlink(missing_ok=True)
+    assert main(["report", str(d)]) == 0 and main(["report", str(d)]) == 0
+    csv = d / "worklist.csv"
+    csv.write_text(csv.read_text() + "# wheel 3: checked by hand, fine\n")
+    capsys.readouterr()
+    assert main(["report", str(d)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "worklist.csv" in err and "changed" in err
+    assert csv.read_text().endswith("fine\n")
+    assert main(["report", str(d), "--force"]) == 0 and not csv.read_text().endswith("fine\n")
+    # an analysis output, refused before any simulation
+    table = tmp_path / "mine.parquet"
+    pq.write_table(pa.table({"x": [1]}), table)
+    assert main(["bifurcation", "--vary", "beta", "--from", "0.5", "--to", "1", "--out", str(table)]) == 2
+    assert "--force" in capsys.readouterr().err and pq.read_table(table).column_names == ["x"]

@@ -70,11 +70,14 @@ def _args_report(p):
     p.add_argument("dir", help="run directory (written by `fleetwear run`)")
     p.add_argument("--growth-map", metavar="FILE",
                    help="also draw this growth-rate map (a .parquet of `fleetwear growth-map`)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a report.html or worklist.csv that fleetwear did not write or that was edited")
 
 
 def _args_compare(p):
     p.add_argument("dirs", nargs="+", metavar="DIR", help="two or more run directories")
     p.add_argument("--out", help=f"HTML file to write (default {DEFAULT_COMPARE_FILE})")
+    p.add_argument("--force", action="store_true", help="replace a file at --out that fleetwear did not write")
 
 
 def _run_dir(path, where: str) -> Path:
@@ -156,7 +159,7 @@ def cmd_run(args):
 
 def cmd_report(args):
     run_dir = _run_dir(args.dir, "DIR")
-    out = api.report(api.load_run(run_dir), run_dir / "report.html", growth_map=args.growth_map)
+    out = api.report(api.load_run(run_dir), run_dir / "report.html", growth_map=args.growth_map, force=args.force)
     files = api.report_files(out)
     emit({"report": str(out), "files": [str(f) for f in files]}, args.json,
          "\n".join(f"wrote {f}" for f in files))
@@ -180,12 +183,12 @@ def _interrupted(args, out: Path) -> str:
             f"  fleetwear run {args.config} --out {out} --resume")
 
 
-def _compare_out(path) -> Path:
-    from ..io.paths import check_writable
+def _compare_out(path, force: bool = False) -> Path:
+    from ..io.paths import check_replaceable, check_writable
     out = Path(path) if path else DEFAULT_COMPARE_FILE
     if out.suffix.lower() not in (".html", ".htm"):
         raise UserInputError("--out", str(out), "an .html file")
-    return check_writable(out, "--out")
+    return check_replaceable(check_writable(out, "--out"), "--out", force)
 
 
 def _nan_to_none(v):
@@ -205,12 +208,12 @@ def cmd_compare(args):
     if len(args.dirs) < 2:
         raise UserInputError("DIR", args.dirs, "at least two run directories to compare")
     dirs = [_run_dir(d, f"DIR {i + 1}") for i, d in enumerate(args.dirs)]
-    out = _compare_out(args.out)
+    out = _compare_out(args.out, args.force)
     out.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         runs = [api.load_run(d) for d in dirs]
-        table = api.compare(runs, out)
+        table = api.compare(runs, out, force=args.force)
     rows = [{k: _nan_to_none(v) for k, v in r.items()} for r in table.to_dict(orient="records")]
     unlike = api.unlike_runs(runs)
     if args.json:

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import api
 from ..errors import UserInputError, require_nonnegative, require_positive
-from ..io.paths import check_writable
+from ..io.paths import check_replaceable, check_writable
 from .command import (Command, add_growth_model, add_operating, add_preset, add_wear_law, add_wheel,
                       options_record, wheel_kwargs)
 from .output import emit
@@ -150,17 +150,18 @@ MAX_GRID_POINTS = 2000
 """Most (speed, diameter) cells of a growth map."""
 
 
-def _check_out(path_str, option, suffix):
+def _check_out(path_str, option, suffix, force: bool = False):
     path = Path(path_str)
     if path.suffix.lower() != suffix:
         raise UserInputError(option, path_str, f"a {suffix} file name")
     if not path.parent.exists():
         raise UserInputError(option, path_str, "a file in an existing directory")
-    return check_writable(path, option)
+    return check_replaceable(check_writable(path, option), option, force)
 
 
 def _args_bifurcation(p):
     add_preset(p)
+    p.add_argument("--force", action="store_true", help="replace files at --out/--plot that fleetwear did not write")
     p.add_argument("--vary", choices=["beta", "load", "damping"], required=True,
                    help="the parameter swept: speed ratio β, wheel load [kN] or damping ratio ξ")
     p.add_argument("--from", dest="lo", type=float, required=True, help="start (β, kN or ξ)")
@@ -179,8 +180,8 @@ def cmd_bifurcation(args):
     from ..analysis.studies import DEFAULT_BETA, checked_damping, checked_load_n, preset_params
     from ..io.analysis import write_bifurcation
     params = preset_params(args.preset)
-    out = _check_out(args.out, "--out", ".parquet")
-    plot = _check_out(args.plot, "--plot", ".png") if args.plot else None
+    out = _check_out(args.out, "--out", ".parquet", args.force)
+    plot = _check_out(args.plot, "--plot", ".png", args.force) if args.plot else None
     lo = require_nonnegative("--from", args.lo)
     hi = require_positive("--to", args.hi)
     if hi <= lo:
@@ -230,6 +231,7 @@ def _grid(spec: str, option: str) -> np.ndarray:
 
 def _args_growth_map(p):
     add_preset(p)
+    p.add_argument("--force", action="store_true", help="replace files at --out/--plot that fleetwear did not write")
     p.add_argument("--speeds-kmh", default="200:350:10", help="FROM:TO:STEP or a comma list [km/h]")
     p.add_argument("--diameters-mm", default="920,875,830", help="comma list [mm]")
     p.add_argument("--orders", type=int, default=60, help="orders 1..N")
@@ -270,8 +272,8 @@ def cmd_growth_map(args):
     if not 1 <= args.orders <= 120:
         raise UserInputError("--orders", args.orders, "an integer in 1..120")
     probe = require_positive("--probe-um", args.probe_um)
-    out = _check_out(args.out, "--out", ".parquet")
-    plot = _check_out(args.plot, "--plot", ".png") if args.plot else None
+    out = _check_out(args.out, "--out", ".parquet", args.force)
+    plot = _check_out(args.plot, "--plot", ".png", args.force) if args.plot else None
     maps = growth_maps(params, speeds, diameters, loads, dampings, method=args.method, n_orders=args.orders,
                        probe_um=probe)
     write_growth_map(out, maps, params, options_record(args))

@@ -9,6 +9,45 @@ from pathlib import Path
 from ..errors import UserInputError
 
 
+HTML_GENERATOR = '<meta name="generator" content="fleetwear">'
+"""The mark in the head of every HTML page fleetwear writes."""
+
+PNG_SOFTWARE = "fleetwear"
+"""The ``Software`` text of every PNG file a command writes at a user's path (``--plot``)."""
+
+
+def written_by_fleetwear(path) -> bool:
+    """Whether the file at ``path`` carries fleetwear's mark: an HTML page its
+    :data:`HTML_GENERATOR` tag, a Parquet file ``fleetwear.*`` metadata, a PNG its
+    :data:`PNG_SOFTWARE` text. Any other file, or one that cannot be read, is not fleetwear's."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    try:
+        if suffix in (".html", ".htm"):
+            with open(p, "rb") as fh:
+                return HTML_GENERATOR.encode() in fh.read(4096)
+        if suffix == ".parquet":
+            import pyarrow.parquet as pq
+            return any(k.startswith(b"fleetwear.") for k in (pq.read_schema(p).metadata or {}))
+        if suffix == ".png":
+            with open(p, "rb") as fh:
+                return b"Software\x00" + PNG_SOFTWARE.encode() in fh.read(65536)
+    except Exception:         # unreadable or not what its name says: not ours
+        return False
+    return False
+
+
+def check_replaceable(path, option: str, force: bool = False) -> Path:
+    """``path`` as a Path unless a file there would be replaced that fleetwear did not write
+    (:func:`written_by_fleetwear`) and ``force`` is not given: then a one-line
+    :class:`UserInputError`."""
+    p = Path(path)
+    if p.is_file() and not force and not written_by_fleetwear(p):
+        raise UserInputError(option, str(p), "a new file, or one fleetwear wrote; this one it did not "
+                             "(pass --force to replace it)")
+    return p
+
+
 def _nearest_existing(path: Path) -> Path:
     p = path.absolute()
     while not p.exists() and p != p.parent:

@@ -3,6 +3,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..io.paths import PNG_SOFTWARE
 from ..physics.stability import UNITS
 
 
@@ -35,7 +36,7 @@ def plot_time_and_phase(run, i=0, path=None, title=None):
                  f"A = {run.amplitude_m[i]*1e6:.3g} µm, f = {run.frequency_hz[i]:.2f} Hz")
     fig.tight_layout()
     if path:
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, metadata={"Software": PNG_SOFTWARE})
     return fig
 
 
@@ -57,7 +58,7 @@ def plot_force_spectrum(freq_hz, amplitude_n, labels, path=None, title=None, fma
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     if path:
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, metadata={"Software": PNG_SOFTWARE})
     return fig
 
 
@@ -84,5 +85,5 @@ def plot_bifurcation(res, path=None, title=None):
     ax.grid(alpha=0.3)
     fig.tight_layout()
     if path:
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, metadata={"Software": PNG_SOFTWARE})
     return fig

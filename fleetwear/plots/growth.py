@@ -5,6 +5,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import SymLogNorm
 from matplotlib.figure import Figure
 
+from ..io.paths import PNG_SOFTWARE
 from ..physics import wheel
 
 
@@ -42,5 +43,5 @@ def plot_growth_map(gm, path=None):
     cb.set_label("growth rate per 10,000 km (e-foldings; < 0 decays)")
     if path is None:
         return fig
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, metadata={"Software": PNG_SOFTWARE})
     return path

@@ -17,6 +17,7 @@ import pandas as pd
 
 from ..fleet.result import FleetResult
 from ..plots.fleet import plot_metric_bars
+from ..io.paths import HTML_GENERATOR
 from .htmlkit import CSS, _img, _ok, _table, esc, fmt
 from ..fleet.metrics import N_RESAMPLES, SEED, bootstrap, interval, resample_weights, result_stats, same_fleet
 from .rundir import DEFAULT_FIELD_FILE, load_run
@@ -283,7 +284,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
     for _, r in table.iterrows():
         rows.append([esc(r["run"]), esc(r["config_name"]), fmt(r["wheels"]), fmt(r["horizon_km"])]
                     + [fmt(r[m[0]] * SHOWN.get(m[0], (1.0,))[0]) for m in METRICS] + [_ok(r["field_check_ok"])])
-    parts = ["<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+    parts = ["<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">" + HTML_GENERATOR +
              f"<title>fleetwear what-if comparison</title><style>{CSS}</style></head><body>",
              f"<h1>What-if comparison of {len(runs)} runs</h1>",
              f"<p>Baseline: <b>{esc(base['run'])}</b> (the first run); every difference is a run's "

@@ -24,12 +24,13 @@ from .._version import CITATION
 from ..plots import fleet as fleet_plots
 from ..fleet.result import FleetResult
 from ..fleet.summary import without_nonfinite_wheels
+from ..io.paths import HTML_GENERATOR, check_replaceable
 from .htmlkit import CSS, _img, _ok, _table, esc, figure_data_uri, fmt  # noqa: F401  (re-exported)
 from .rundir import DEFAULT_FIELD_FILE, RunData, load_run, report_view
 from .sections import (band_section, daily_km_words, life_headline, overrides_words, run_days,
                        workshop_section, worklist_section)
 from .workshop import daily_km_of, monthly_load
-from .worklist import DEFAULT_DUE_WITHIN_KM, WORKLIST_FILE, worklist, write_worklist_csv
+from .worklist import DEFAULT_DUE_WITHIN_KM, WORKLIST_FILE, worklist, worklist_csv_text
 
 REPORT_FILE = "report.html"
 
@@ -191,7 +192,7 @@ def render_report(run: RunData, *, due_within_km: float = DEFAULT_DUE_WITHIN_KM,
     from .._version import __version__
     s, meta, cfg = run.summary, run.metadata, run.config
     name = s.get("config_name") or meta.get("fleetwear.config_name") or run.label
-    parts = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+    parts = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">" + HTML_GENERATOR +
              f"<title>fleetwear run report: {esc(name)}</title><style>{CSS}</style></head><body>"]
     parts.append(f"<h1>Run report: {esc(name)}</h1>")
     if cfg is not None and cfg.description:
@@ -300,7 +301,7 @@ def _growth_map_section(path) -> str:
 
 def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE, *,
                  due_within_km: float = DEFAULT_DUE_WITHIN_KM, threshold_db: float | None = None,
-                 worklist_csv: bool | None = None, growth_map=None) -> Path:
+                 worklist_csv: bool | None = None, growth_map=None, force: bool = False) -> Path:
     """Write the self-contained report page of ``result`` to ``path`` (to a temporary name,
     then renamed: a reader never sees half a page); returns the path.
 
@@ -311,23 +312,54 @@ def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE, *,
     from it; None (default): yes, except for another page than ``report.html`` inside a run
     directory (one with ``run.json``: its files are those ``fleetwear run`` writes and
     ``--force`` replaces, ``worklist.csv`` among them); the page embeds the CSV in any case.
+    A page that fleetwear did not write, or a worklist changed since its page was written (an
+    annotated list), is not replaced unless ``force`` (:func:`check_worklist_replaceable`).
     """
     from ..io.atomic import atomic_replace
     path = Path(path)
     if worklist_csv is None:      # a run directory's own report.html has its worklist.csv beside it
         worklist_csv = not _in_run_dir(path.parent) or path.name == REPORT_FILE
+    check_replaceable(path, "report", force)       # the page: before any work
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         view = report_view(result, field_file=field_file)
         href = None
+        mark = ""
         if worklist_csv and view.final_state is not None:
             csv = worklist_path(path)
-            write_worklist_csv(report_worklist(view, due_within_km, threshold_db), csv)
+            rows = worklist_csv_text(report_worklist(view, due_within_km, threshold_db))
+            check_worklist_replaceable(path, csv, rows, force)
+            atomic_replace(csv, lambda tmp: Path(tmp).write_text(rows, encoding="utf-8"))
             href = csv.name
+            mark = f'<meta name="{WORKLIST_MARK}" content="{_sha256(rows.encode())}">'
         text = render_report(view, due_within_km=due_within_km, threshold_db=threshold_db,
-                             worklist_href=href, growth_map=growth_map)
+                             worklist_href=href, growth_map=growth_map).replace(HTML_GENERATOR, HTML_GENERATOR + mark, 1)
     atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     return path
+
+
+WORKLIST_MARK = "fleetwear-worklist-sha256"
+"""The report page's record of the worklist CSV it wrote beside it (its sha256)."""
+
+
+def _sha256(data: bytes) -> str:
+    import hashlib
+    return hashlib.sha256(data).hexdigest()
+
+
+def check_worklist_replaceable(page: Path, csv: Path, new_text: str, force: bool) -> None:
+    """A worklist CSV at ``csv`` is replaced only if it is the one ``page`` recorded (its sha256
+    in the page's head), or the same as ``new_text`` (nothing is lost), or with ``force``; else
+    (an annotated or a foreign list) a one-line UserInputError."""
+    from ..errors import UserInputError
+    if force or not csv.is_file():
+        return
+    data = csv.read_bytes()
+    head = page.read_text(encoding="utf-8", errors="replace")[:8192] if page.is_file() else ""
+    if data == new_text.encode("utf-8") or f'<meta name="{WORKLIST_MARK}" content="{_sha256(data)}">' in head:
+        return
+    raise UserInputError("report", str(csv), "a worklist as fleetwear wrote it; this one was changed or written "
+                         "by someone else since (keep your notes under another name, or pass --force to replace it)")
 
 
 def build_report(run_dir, field_file=DEFAULT_FIELD_FILE, out_path=None, *,

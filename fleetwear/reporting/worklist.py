@@ -157,13 +157,3 @@ CSV_DECIMALS = {"due_in_km": 1, "km_to_interval": 1, "distance_since_reprofile_k
 def worklist_csv_text(rows: pd.DataFrame) -> str:
     """The worklist as CSV text (UTF-8, a header line, ``.`` decimals, :data:`CSV_DECIMALS`)."""
     return rows.round(CSV_DECIMALS).to_csv(index=False, lineterminator="\n")
-
-
-def write_worklist_csv(rows: pd.DataFrame, path) -> Path:
-    """Write :func:`worklist_csv_text` to a temporary name, then renamed onto ``path``;
-    returns the path."""
-    from ..io.atomic import atomic_replace
-    path = Path(path)
-    text = worklist_csv_text(rows)
-    atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-    return path
