@@ -20,6 +20,11 @@ TABLE_VERSION = 5
 """Bumped whenever what a cell table holds or how it is built changes (part of the cache key)."""
 
 
+REFERENCE_DIAMETER_M = 0.875
+"""The diameter the tables are computed on [m]: a mid-life wheel of Table 1's (the gains depend
+on the diameter only through the frequency; the describing profiles' order is the line's there)."""
+
+
 @dataclass(frozen=True)
 class ReducedGrid:
     """The reduced model's table numerics: the lattice of operating cells and the tables' axes.
@@ -120,16 +125,16 @@ def _linear_part(params, grid: ReducedGrid, node):
     v, load, xi = node
     kappa = wear.wear_depth_per_pass(1.0, p.wear_coefficient_kg_per_n_m, p.wear_density_kg_per_m3,
                                      p.wear_band_width_m)
-    diameter = 0.875      # any: G depends on the diameter only through f = m V/(π D)
+    diameter = REFERENCE_DIAMETER_M      # any: G depends on the diameter only through f = m V/(π D)
     f2 = wheel.rotation_frequency(v, diameter)
     rate, _ = stability.growth_rate(p, v, load, xi)
     cycle = limit_cycle.limit_cycle(p, v, load, xi, points=grid.balance_points) if float(rate) > 0 else None
     if cycle is None:
         f = _frequencies(grid, np.nan)
-        lin = loop_gain.wear_loop_gain(p, f / f2, v, diameter, load, xi)
+        g = loop_gain.wear_loop_gain(p, f / f2, v, diameter, load, xi).gain
         steady = float(np.abs(loop_gain.linearise_sliding(p, v, load).creep_force_n))
-        reversal = np.abs(lin.lateral_velocity_m_s) / wheel.lateral_slip_speed(v, p.slip_ratio)
-        return False, np.nan, kappa * steady, f, np.asarray(lin.gain, dtype=complex), reversal
+        reversal = 1.0 / loop_gain.creep_reversal_amplitude_m(p, f / f2, v, diameter, load, xi)
+        return False, np.nan, kappa * steady, f, np.asarray(g, dtype=complex), reversal
     f = _frequencies(grid, cycle.frequency_hz)
     g = np.asarray(limit_cycle.self_excited_loop_gain(p, cycle, f / f2, v, diameter, load, xi).gain, dtype=complex)
     # at k f1 (k >= 2) the response is singular as at f1 (the neutral phase), which the linear
@@ -137,9 +142,8 @@ def _linear_part(params, grid: ReducedGrid, node):
     k = np.round(f / cycle.frequency_hz)
     gap = (k >= 2) & (np.abs(f - k * cycle.frequency_hz) < grid.harmonic_gap_hz)
     g[gap] = np.interp(f[gap], f[~gap], g[~gap].real) + 1j * np.interp(f[gap], f[~gap], g[~gap].imag)
-    vb = wheel.lateral_slip_speed(v, p.slip_ratio)
-    measure = np.abs(cycle.force_n) * (np.abs(cycle.creep_speed_m_s) / vb if p.wear_law == "work" else 1.0)
-    return True, cycle.frequency_hz, kappa * float(np.mean(measure)), f, g, np.zeros(f.size)
+    mean_wear = kappa * float(np.mean(limit_cycle.wear_measure_n(p, cycle, v)))
+    return True, cycle.frequency_hz, mean_wear, f, g, np.zeros(f.size)
 
 
 def _describing(params, grid: ReducedGrid, cells, engine, reference):
@@ -152,7 +156,7 @@ def _describing(params, grid: ReducedGrid, cells, engine, reference):
     rows = []
     for c in cells:
         v, load, xi = c["node"]
-        n = int(round(c["f1"] * np.pi * 0.875 / v))          # the order at the line on a mid-life wheel
+        n = int(round(c["f1"] * np.pi * REFERENCE_DIAMETER_M / v))     # the order at the line mid-life
         for u in place:
             d = (n + u) * v / (np.pi * c["f1"])              # there f1/f2 = n + u
             for a in amp:

@@ -300,10 +300,16 @@ def phase_reduction(params, cycle: LimitCycle, damping_ratio, speed_m_s, load_n,
     z = np.linalg.solve(np.transpose(y, (0, 2, 1)), np.broadcast_to(left, (y.shape[0], 3))[..., None])[..., 0]   # Y⁻ᵀ Z(0)
     t = cycle.time_s[0:n:2]
     c = np.mean(np.einsum("si,si->s", z, B[0:n:2]) * np.exp(1j * omega * t))
-    vb = wheel.lateral_slip_speed(speed_m_s, p.slip_ratio)
-    measure = np.abs(cycle.force_n) * (np.abs(cycle.creep_speed_m_s) / vb if law == "work" else 1.0)
-    first = 2.0 * np.mean(measure * np.exp(-1j * omega * cycle.time_s))
+    first = 2.0 * np.mean(wear_measure_n(p, cycle, speed_m_s, law) * np.exp(-1j * omega * cycle.time_s))
     return PhaseReduction(float(omega * np.abs(c)), float(np.angle(c)), complex(first))
+
+
+def wear_measure_n(params, cycle: LimitCycle, speed_m_s, wear_law=None) -> np.ndarray:
+    """The force the tread wears by over one period of ``cycle`` [N] (M,): ``|Fτ|`` (force law,
+    eq. 2 of [1]_) or ``|Fτ| |Vr| / Vb`` (work law); times ``κ`` it is the wear per pass [m]."""
+    law = params.wear_law if wear_law is None else wear_law
+    vb = wheel.lateral_slip_speed(speed_m_s, params.slip_ratio)
+    return np.abs(cycle.force_n) * (np.abs(cycle.creep_speed_m_s) / vb if law == "work" else 1.0)
 
 
 def lock_range_hz_per_um(params, reduction: PhaseReduction, order, speed_m_s, diameter_m, load_n):
