@@ -91,7 +91,10 @@ class ShardState:
               "speed_kmh")
 
 
-RECORDED_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet", "summary.json")
+TABLES = ("lifecycle", "events", "profiles")
+"""The datasets a shard writes parts of: ``<name>.parquet/shard=K/part-S.parquet``."""
+
+RECORDED_FILES = tuple(f"{t}.parquet" for t in TABLES) + ("wheels.parquet", "summary.json")
 """What a complete run's ``run.json`` records, file by file with its size (``files``): the tables'
 parts, the sampled fleet and the summary (the report and its worklist are rewritten by
 ``fleetwear report`` and are not part of the record)."""

@@ -33,7 +33,7 @@ def is_run_record(info) -> bool:
         isinstance(info.get("config_fingerprint"), str) and "complete" in info
 
 
-_TABLE_DIRS = ("lifecycle.parquet", "events.parquet", "profiles.parquet")
+_TABLE_DIRS = tuple(f"{t}.parquet" for t in ck.TABLES)
 _PART = re.compile(r"part-\d+\.parquet|\.part-.*\.tmp")
 _SHARD = re.compile(r"shard=\d+")
 _CHECKPOINT = re.compile(r"shard-\d+\.npz|\.shard-.*\.tmp")

@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserInputError
+from .checkpoint import TABLES
 
 MAX_AUTO_SHARD_WHEELS = 4096
 """Largest shard :func:`shard_size` picks on its own: bounds a task's memory (profiles and
 force histories, ~1 MB per wheel) while keeping the engine's batches large."""
 
-TABLES = ("lifecycle", "events", "profiles")
-"""The datasets a shard writes parts of: ``<name>.parquet/shard=K/part-S.parquet``."""
 
 KILL_ENV = "FLEETWEAR_TEST_KILL_AFTER"
 """Fault injection for the tests: ``"SHARD:STEP"`` makes the process that runs shard SHARD

@@ -150,7 +150,7 @@ def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
                                         initial=initial))
         bar.close()
     tables = {name: full_dictionaries(pa.concat_tables([r["tables"][name] for r in results]))
-              for name in sh.TABLES}
+              for name in ck.TABLES}
     info = {"threads": max(r["threads"] for r in results), "steps": config.run.n_steps,
             "profile_wheels": int(sum(r["profile_wheels"] for r in results)),
             "shards": len(layout), "shard_wheels": layout[0].n_wheels,
