@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from ..growth.models import ClosedLoop, Reduced
+from ..io.paths import PNG_SOFTWARE
 from .polygon_growth import evolve
 from .studies import DOMINANT_BAND
 
@@ -144,7 +145,7 @@ def plot(result, path) -> None:
     fig.colorbar(sc, label="distance [1000 km]")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=80, metadata={"Software": PNG_SOFTWARE})
     plt.close(fig)
 
 
@@ -160,7 +161,16 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", action="store_true", help="the one-wheel comparison of CASES over 100,000 km instead")
     ap.add_argument("--seeds", type=int, default=0,
                     help="instead: the closed loop at 300 km/h, 875 mm from this many roughness draws")
+    ap.add_argument("--force", action="store_true", help="replace a file at --png that fleetwear did not write")
     args = ap.parse_args(argv)
+    if args.png:           # before minutes of work: a writable path, not a file fleetwear did not write
+        from ..errors import UserInputError
+        from ..io.paths import check_replaceable, check_writable
+        try:
+            check_replaceable(check_writable(args.png, "--png", suffix=".png"), "--png", args.force)
+        except UserInputError as exc:
+            print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+            return 2
     p = load_preset(args.preset)
     if args.cases or args.seeds:
         with contextlib.redirect_stdout(sys.stderr):
