@@ -30,8 +30,7 @@ import taichi as ti  # kernels are defined at import but compiled on first call,
 from .. import taichi_runtime
 from .base import DEFAULT_DT_S, EngineBase
 from .scheme import TWO_PI, taper_phasor
-from .taichi_kernels import (N_P, P_BW, P_C0, P_CR, P_DF, P_DPS, P_DTH, P_FS, P_KCP, P_KD, P_OSC,
-                             P_PS0, P_S0, P_SR, P_VB, REC_BITS, S_F, S_TH, S_V, S_X, S_Z,
+from .taichi_kernels import (COEFFICIENTS, COUNTS, PARAM_ROWS, REC_BITS, KernelSwitches, Lane,
                              advance_kernel, revolution_slot)
 from .taichi_math import math_kernel, rhs_kernel, stribeck_f64
 
@@ -101,26 +100,8 @@ class TaichiEngine(EngineBase):
         n = c.n_wheels
         L = self.lanes
         n_pad = -(-n // L) * L
-        c0, s0 = c.load_phase_mid_step(state.t_s)
-        wp = np.empty((N_P, n))
-        wp[P_OSC:P_OSC + 9] = c.oscillator
-        wp[P_VB] = c.slip_speed_m_s
-        wp[P_FS] = c.sliding_force_n
-        wp[P_DF] = c.stribeck_drop_n
-        wp[P_KD] = c.load_coefficient
-        wp[P_CR] = c.load_rotation_cos
-        wp[P_SR] = c.load_rotation_sin
-        wp[P_DTH] = c.angle_step_rad
-        wp[P_KCP] = 1.0 / c.load_n
-        wp[P_C0] = c0
-        wp[P_S0] = s0
-        wp[P_BW] = c.angle_step_rad * angle_bins / TWO_PI
         kp = profile.shape[1] if profile is not None else 1
-        # the profile position of the first mid-step angle, in profile bins from the first centre;
-        # it then advances by the angle step (additions only: the same in every lane)
-        wp[P_PS0] = np.mod(state.theta_rad + 0.5 * c.angle_step_rad, TWO_PI) * (kp / TWO_PI) - 0.5
-        wp[P_DPS] = c.angle_step_rad * (kp / TWO_PI)
-        wp = self._pad(wp, n_pad)
+        wp = self._pad(_parameter_rows(c, state, angle_bins, kp), n_pad)
         st = self._pad(np.stack([state.x_m, state.v_m_s, state.z_m, state.force_n, state.theta_rad]), n_pad)
         ext = np.zeros((4, n_pad))
         rec_bits = sum(REC_BITS[k] for k in record)
@@ -132,24 +113,39 @@ class TaichiEngine(EngineBase):
         prof = self._pad(np.ascontiguousarray(profile.T), n_pad) if use_prof else np.zeros((1, 1))
         n_blocks = n_pad // L
         threads = taichi_runtime.active_threads() or 1
-        rep = max(1, -(-512 * threads // n_blocks)) if threads > 1 else 1
-        dyn = c.dynamic_load
         flush_every = 1
         if angle_bins:
             # steps per bin >= flush_every + 1 guarantees at most one bin change between flushes
             steps_per_bin = (TWO_PI / angle_bins) / max(float(np.max(c.angle_step_rad)), 1e-300)
             flush_every = int(max(1, min(1 << 20, math.floor(steps_per_bin) - 1)))
-        wc0, ws0, wcr, wsr = taper_phasor(n_steps)
-        advance_kernel(wp, st, ext, hist, bins, prof, n_steps, i_half, i_q3, max(record_every, 1), n_rec,
-                        flush_every, rep, max(angle_bins, 1), c.inv_stribeck_speed_s_per_m, c.stribeck_exponent, c.bristle_rate_dt_m_per_n,
-                        c.inv_bristle_stiffness_m_per_n, c.sigma0_n_per_m, c.sigma1_over_dt_n_per_m,
-                        c.sigma2_n_s_per_m, c.dt_s, wc0, ws0, wcr, wsr, dyn, bool(angle_bins), use_prof,
-                        bool(taper), bool(work), rec_bits, L, self.interleave)
-        theta = st[S_TH, :n]
+        kbins = max(angle_bins, 1)
+        taper_cos0, taper_sin0, taper_cos_step, taper_sin_step = taper_phasor(n_steps)
+        coefficients = {
+            "inv_stribeck_speed": c.inv_stribeck_speed_s_per_m, "stribeck_exponent": c.stribeck_exponent,
+            "bristle_rate_dt": c.bristle_rate_dt_m_per_n, "inv_bristle_rate_dt": 1.0 / c.bristle_rate_dt_m_per_n,
+            "inv_bristle_stiffness": c.inv_bristle_stiffness_m_per_n, "sigma0": c.sigma0_n_per_m,
+            "sigma1_over_dt": c.sigma1_over_dt_n_per_m, "sigma2": c.sigma2_n_s_per_m, "dt": c.dt_s,
+            "bin_scale": kbins / TWO_PI, "last_bin": float(kbins - 1),
+            "last_slot": float(max(bins.shape[0] // 2 // kbins, 1) - 1),
+            "taper_cos0": taper_cos0, "taper_sin0": taper_sin0,
+            "taper_cos_step": taper_cos_step, "taper_sin_step": taper_sin_step}
+        counts = {
+            "record_phase": 0, "record_index": 0, "flush_phase": 0, "n_steps": n_steps, "i_half": i_half,
+            "i_q3": i_q3, "record_every": max(record_every, 1), "n_records": n_rec, "flush_every": flush_every,
+            # Taichi gives each CPU thread at least 512 iterations of a run-time-bounded loop
+            "repeat": max(1, -(-512 * threads // n_blocks)) if threads > 1 else 1,
+            "profile_bins": prof.shape[0]}
+        switches = KernelSwitches(
+            dynamic_load=c.dynamic_load, angle=bool(angle_bins), profile=use_prof, taper=bool(taper),
+            work=bool(work), record_bits=rec_bits, lanes=L, interleave=self.interleave)
+        advance_kernel(wp, st, ext, hist, bins, prof,
+                       np.array([coefficients[k] for k in COEFFICIENTS], dtype=np.float64),
+                       np.array([counts[k] for k in COUNTS], dtype=np.int32), switches)
+        theta = st[Lane.THETA, :n]
         if not (angle_bins or use_prof):  # θ does not enter the step: advance it in one go
             theta = np.mod(state.theta_rad + n_steps * c.angle_step_rad, TWO_PI)
-        out = {"x": st[S_X, :n].copy(), "v": st[S_V, :n].copy(), "z": st[S_Z, :n].copy(),
-               "force": st[S_F, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
+        out = {"x": st[Lane.X, :n].copy(), "v": st[Lane.V, :n].copy(), "z": st[Lane.Z, :n].copy(),
+               "force": st[Lane.FORCE, :n].copy(), "theta": theta.copy(), "extremes": ext[:, :n].copy(),
                "history": {k: hist[revolution_slot(rec_bits, REC_BITS[k]), :n] for k in record}}
         if angle_bins:
             # (n, slots, K) views of the kernel's (sums | counts, slot, K, wheel) rows: no copy
@@ -191,6 +187,25 @@ class TaichiEngine(EngineBase):
                     p.bristle_stiffness_zdot_n_per_m, p.sigma0_n_per_m, p.sigma1_n_s_per_m,
                     p.sigma2_n_s_per_m, p.modal_stiffness_n_per_m, p.modal_mass_kg, bool(precise_stribeck))
         return dict(zip(("xdot", "vdot", "zdot", "force_n", "stribeck_n"), out))
+
+
+def _parameter_rows(c, state, angle_bins, profile_bins):
+    """The per-wheel parameter array, rows in the order of :data:`PARAM_ROWS` (``(22, n)``)."""
+    load_cos0, load_sin0 = c.load_phase_mid_step(state.t_s)
+    rows = dict(zip(PARAM_ROWS[:9], c.oscillator))
+    rows.update(
+        slip_speed=c.slip_speed_m_s, sliding_force=c.sliding_force_n, stribeck_drop=c.stribeck_drop_n,
+        load_coefficient=c.load_coefficient, load_rotation_cos=c.load_rotation_cos,
+        load_rotation_sin=c.load_rotation_sin, angle_step=c.angle_step_rad, inv_load=1.0 / c.load_n,
+        load_cos0=load_cos0, load_sin0=load_sin0, bin_weight=c.angle_step_rad * angle_bins / TWO_PI,
+        # the profile position of the first mid-step angle, in profile bins from the first
+        # centre; it then advances by the angle step (additions only: the same in every lane)
+        profile_pos0=np.mod(state.theta_rad + 0.5 * c.angle_step_rad, TWO_PI) * (profile_bins / TWO_PI) - 0.5,
+        profile_step=c.angle_step_rad * (profile_bins / TWO_PI))
+    wp = np.empty((len(PARAM_ROWS), c.n_wheels))
+    for r, name in enumerate(PARAM_ROWS):
+        wp[r] = rows[name]
+    return wp
 
 
 def math_check(x, lower_degree=False):
