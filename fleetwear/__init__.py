@@ -16,7 +16,8 @@ from ._version import CITATION, __version__  # noqa: F401
 
 API_NAMES = ("init", "load_config", "run", "load_run", "report", "report_files", "compare", "unlike_runs",
              "optimise", "sensitivity", "measured_start", "validate_growth", "FleetConfig", "FleetResult",
-             "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate")
+             "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate", "bifurcation",
+             "growth_map", "paper", "calibrate", "demo")
 """The public API, defined in :mod:`fleetwear.api`: the one list both ``__all__`` derive from."""
 
 __all__ = ["__version__", "CITATION", *API_NAMES]

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 
 class Record(Mapping):
     """A read-only mapping whose entries are also attributes; :meth:`to_dict` gives a deep,
-    JSON-ready copy (what the CLI prints with ``--json``)."""
+    JSON-ready copy (what the CLI prints as JSON)."""
 
     __slots__ = ("_data",)
 

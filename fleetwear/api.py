@@ -12,8 +12,9 @@ Fleet runs::
     again = fleetwear.load_run("runs/a")           # the same FleetResult, from disk
 
 Single-wheel studies (:mod:`fleetwear.analysis.studies`): :func:`stability`, :func:`hopf`,
-:func:`simulate`, :func:`evolve`, :func:`validate`, each returning a result with
-``.to_dict()`` (what ``fleetwear <study> --json`` prints).
+:func:`simulate`, :func:`evolve`, :func:`validate`; and those that write files
+(:mod:`fleetwear.analysis.sweeps`): :func:`bifurcation`, :func:`growth_map`, :func:`paper`. Each
+returns a result with ``.to_dict()`` (what ``fleetwear <study>`` prints as JSON).
 
 See ``docs/api.md``.
 """
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from . import API_NAMES, taichi_runtime
 from .analysis.studies import evolve, hopf, simulate, stability, validate
+from .analysis.sweeps import bifurcation, growth_map, paper
 from .errors import UserInputError
 from .fleet.config import FleetConfig
 from .fleet.result import FleetResult, FleetSummary
@@ -229,7 +231,7 @@ def optimise(config, space, out=None, workers=None, scheduler=None, trials=None,
     """Search the maintenance policy of ``config`` over ``space`` (a space TOML path or a
     :class:`~fleetwear.decide.space.Space`; ``docs/optimise.md``): each trial a fleet run with
     the config's seed. With ``out``, writes the trials (Parquet), the Pareto front (PNG), a page
-    and the best policy as ``best.toml`` there. Returns the summary (what ``--json`` prints)."""
+    and the best policy as ``best.toml`` there. Returns the summary (what the CLI prints as JSON)."""
     import dataclasses
 
     from .decide.optimise import optimise_policy
@@ -248,7 +250,7 @@ def optimise(config, space, out=None, workers=None, scheduler=None, trials=None,
 def sensitivity(config, space, out=None, workers=None, scheduler=None, samples=None, progress=True) -> dict:
     """Sobol indices (first-order and total, bootstrap intervals) of the fleet outputs of
     ``config`` over the inputs of ``space``; with ``out``, writes the indices and the samples
-    (Parquet), a bar chart and a page there. Returns the summary (what ``--json`` prints)."""
+    (Parquet), a bar chart and a page there. Returns the summary (what the CLI prints as JSON)."""
     import dataclasses
 
     from .decide.outputs import sensitivity_summary, write_sensitivity
@@ -260,3 +262,59 @@ def sensitivity(config, space, out=None, workers=None, scheduler=None, samples=N
     with _client(workers, scheduler) as client, _bar(runs_needed(sp), progress, f"{cfg.name}: runs") as bar:
         sens = fleet_sensitivity(cfg, sp, client=client, on_sample=bar.update)
     return write_sensitivity(sens, cfg, sp, out) if out is not None else sensitivity_summary(sens, cfg, sp)
+
+
+def calibrate(preset, targets, out, *, name: str | None = None, starts: int = 16, seed: int = 0,
+              progress: bool = False) -> dict:
+    """Fit a preset's free parameters to the Hopf and frequency targets of a TOML file
+    (``docs/model.md``) and save the new preset to ``out`` (.toml); returns the summary
+    (:func:`fleetwear.calibration.calibrate_preset`)."""
+    from .calibration import calibrate_preset
+    return calibrate_preset(preset, targets, out, name=name, starts=starts, seed=seed, progress=progress)
+
+
+def demo(out="reports/demo", preset=None, *, fleet: bool = True, paper: bool = True, wheels=None,
+         horizon_km=None, progress: bool = True) -> dict:
+    """The default studies into the directory ``out``: the stability figure, the paper's figures
+    (``paper``) and a run of the shipped fleet config (``fleet``, with ``wheels`` and
+    ``horizon_km`` overrides; it replaces only an earlier demo run there). Returns what was
+    written (``figures``, ``hopf_beta``, ``paper``, and ``fleet``'s directory and field check)."""
+    from .analysis.paper import progress_bar, reproduce
+    from .data import demo_config_path
+    from .fleet.rundir import RunDir
+    from .io.paths import check_writable
+    from .physics.stability import hopf_points
+    from .plots.stability import plot_critical_curves
+    from .presets import DEFAULT_PRESET, load_preset
+    params = load_preset(preset or DEFAULT_PRESET)
+    cfg = load_config(demo_config_path(), wheels=wheels, horizon_km=horizon_km) if fleet else None
+    out = check_writable(out, "out", directory=True)
+    if cfg is not None and (out / cfg.name).exists():     # the fleet run replaces an earlier demo run there
+        why = RunDir(out / cfg.name).replaceable()
+        if why is not None:
+            raise UserInputError("out", str(out / cfg.name), "a folder that holds only an earlier demo run "
+                                 f"(move your files out of it, or give another `out`); refusing this one: {why}")
+    stages = ["stability figure"] + ["paper figures"] * paper + ["fleet run"] * (cfg is not None)
+    if progress and len(stages) > 1 and not taichi_runtime.is_initialised():
+        # Taichi's banner now, not across the bars; with the threads the first stage would take
+        taichi_runtime.init(None if paper else cfg.run.threads)
+    with progress_bar(len(stages), "demo", "stage", progress) as bar:
+        bar.set_postfix_str(stages[0], refresh=True)
+        (out / "stability").mkdir(parents=True, exist_ok=True)
+        path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
+        pts = hopf_points(params, "beta", load_n=params.wheel_load_n_default)
+        bar.update()
+        found = {}
+        if paper:
+            bar.set_postfix_str("paper figures", refresh=True)
+            found = reproduce(params, out / "paper", progress=progress)
+            bar.update()
+        obj = {"figures": [str(path)], "hopf_beta": [p["value"] for p in pts], "paper": list(found)}
+        if cfg is not None:
+            bar.set_postfix_str("fleet run", refresh=True)
+            s = run(cfg, out / cfg.name, progress=progress, force=True).summary
+            bar.update()
+            obj["fleet"] = {"out": str(out / cfg.name), "field_check_ok": s.field_check_ok,
+                            "wall_time_s": s.wall_time_s}
+    return obj
+

@@ -1,32 +1,9 @@
 """Fit free preset parameters to targets (Hopf points, frequency bands) from a TOML file.
 
-Targets file (see ``configs/calibration-targets.toml``)::
-
-    [free]                      # parameter = [low, high]; log-scaled when high/low > 10
-    sigma0_n_per_m = [1e9, 1e11]
-
-    [[hopf]]                    # a Hopf point of the linear analysis
-    vary = "beta"               # beta | load | damping
-    target = 0.2                # in beta [-], kN or xi [-]
-    tolerance = 0.02
-    load_kn = 80.0              # fixed values of the others (preset defaults if absent)
-
-    [[frequency_band]]          # the critical mode's (linear) frequency stays in a band
-    speed_kmh = [250.0, 310.0]
-    band_hz = [578.0, 591.0]
-
-    [[limit_cycle_band]]        # the simulated (nonlinear) creep-force line stays in a band
-    speed_kmh = [250.0, 310.0]
-    band_hz = [579.0, 581.0]
-
-The objective is smooth: a Hopf target's residual is the critical growth rate at the
-target value divided by its slope along the varied parameter (a Newton estimate of the
-root's distance from the target) and by the tolerance; a band's residual is how far the
-frequency leaves the band, over the half-width. Limit-cycle bands are evaluated by
-simulating the nonlinear equations with the Taichi engine (the limit-cycle frequency differs
-from the linear one by a few Hz); they are fitted in a second stage that starts from the
-best linear fit. After the fit every target is re-checked exactly (Hopf points by root
-finding, bands by denser sampling).
+:func:`load_targets` reads a targets file (``configs/calibration-targets.toml``),
+:func:`residuals` is the smooth objective, :func:`calibrate` fits in two stages and
+:func:`evaluate` checks every target again exactly. The file format, the objective and the
+results: ``docs/model.md`` §5.
 """
 from __future__ import annotations
 
@@ -340,3 +317,35 @@ def calibrate(start: WheelRailParameters, targets: Targets, name: str, starts: i
         source=f"fleetwear calibrate from preset {start.name!r}; freed: {freed}",
         assumptions=tuple(start.assumptions) + (f"calibrated: {freed}",))
     return CalibrationResult(fitted, evaluate(fitted, targets), float(best.cost), len(candidates))
+
+
+#: Most least-squares starts of :func:`calibrate_preset`.
+MAX_STARTS = 1000
+#: Largest seed of the starting points (the starts are drawn by NumPy from a 32-bit seed).
+MAX_SEED = 2**32 - 1
+
+
+def calibrate_preset(preset, targets, out, name: str | None = None, starts: int = 16, seed: int = 0,
+                     progress: bool = False) -> dict:
+    """Fit the free parameters of ``targets`` (a targets TOML file, :func:`load_targets`) from
+    ``preset`` (:func:`calibrate`) and save the new preset ``name`` (default: ``out``'s stem) to
+    ``out`` (.toml). Returns the JSON-ready summary: the fitted values, their bounds, each
+    target's residual and whether all are met (``all_met``)."""
+    from .io.paths import check_writable
+    from .presets import load_preset
+    start = preset if isinstance(preset, WheelRailParameters) else load_preset(preset)
+    goals = load_targets(targets)
+    path = Path(out)
+    if not path.parent.exists():
+        raise UserInputError("out", str(path), "a file in an existing directory")
+    check_writable(path, "out", suffix=".toml")       # before minutes of fitting
+    if int(starts) != starts or not 1 <= starts <= MAX_STARTS:
+        raise UserInputError("starts", starts, f"an integer in 1..{MAX_STARTS}")
+    if int(seed) != seed or not 0 <= seed <= MAX_SEED:
+        raise UserInputError("seed", seed, f"an integer in 0..{MAX_SEED}")
+    res = calibrate(start, goals, name or path.stem, starts=int(starts), seed=int(seed), progress=progress)
+    res.params.save(path)
+    rows = [{"target": r.label, "achieved": r.achieved, "residual": r.residual, "met": r.met,
+             "detail": r.detail} for r in res.reports]
+    return {"out": str(path), "preset": res.params.name, "fitted": {n: getattr(res.params, n) for n in goals.free},
+            "bounds": goals.free, "targets": rows, "all_met": res.all_met, "cost": res.cost}

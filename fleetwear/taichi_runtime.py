@@ -13,7 +13,7 @@ another size gave other rows). Off, every lane rounds alike; it cost nothing mea
 wheels, 2 threads). The CPU thread count comes from the argument, else the environment
 variable ``FLEETWEAR_THREADS``, else all cores.
 
-Console programs (the ``fleetwear`` command, ``python -m fleetwear.bench``) call
+Console programs (the ``fleetwear`` command, the benchmark's child processes, the ``studies/`` scripts) call
 :func:`console` before they point ``sys.stdout`` at stderr: Taichi decides on import
 (``taichi/lang/shell.py``) that a ``sys.stdout`` other than ``sys.__stdout__`` means a
 graphical shell (Jupyter, IDLE), logs "Graphical python shell detected, using wrapped

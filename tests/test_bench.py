@@ -77,10 +77,10 @@ def test_importing_the_engines_does_not_import_numba():
 
 @pytest.fixture(scope="module")
 def quick():
-    """One ``python -m fleetwear.bench --quick`` (about 35 s here): its JSON object."""
+    """One ``fleetwear bench --quick`` (about 35 s here): its JSON object."""
     env = dict(os.environ)
     env.pop("TI_ENABLE_PYBUF", None)
-    r = subprocess.run([sys.executable, "-m", "fleetwear.bench", "--quick", "--quiet"], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "fleetwear", "bench", "--quick", "--no-progress"], capture_output=True,
                        text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.count("\n") == 1, r.stdout[:500]  # one line: the JSON object

@@ -92,13 +92,13 @@ def test_every_help_page_renders():
         assert "``" not in text, name
 
 
-def test_bench_module_help_is_plain(capsys):
-    from fleetwear import bench
+def test_bench_help_is_plain(capsys):
+    from fleetwear.cli.main import main
     with pytest.raises(SystemExit) as exc:
-        bench.main(["--help"])
+        main(["bench", "--help"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    assert "parameter preset" in text and "``" not in text
+    assert "parameter preset" in text and "--no-per-core" in text and "``" not in text
 
 
 class _TTY(io.StringIO):

@@ -9,6 +9,7 @@ from fleetwear.analysis import growth_study
 from fleetwear.growth.models import growth_model
 from fleetwear.growth.march import closed_loop_update, probe_coefficients
 from fleetwear.growth.numerics import GrowthNumerics
+from fleetwear.growth.simulation import WheelSimulation
 from fleetwear.growth.window import from_coefficients, order_coefficients, rotate
 from fleetwear.growth.window_length import DURATION_GRID_BASE_S, hann_leakage, window_durations_s
 from fleetwear.analysis.polygon_growth import evolve
@@ -110,22 +111,25 @@ def _dominant(h):
     return order, amp
 
 
-def _variant(name):
+def _variant(calibrated, name):
+    """The simulation and the keywords of one of growth_study's variants."""
     numerics, extra = growth_study.VARIANTS[name]
-    return {"numerics": GrowthNumerics(**numerics), **extra}
+    return WheelSimulation(calibrated, numerics=GrowthNumerics(**numerics)), extra
 
 
 @pytest.mark.parametrize("name", ["spin-up 0.2 s + half a 580 Hz period", "spin-up 0.3 s", "kick 1e-8 m"])
 def test_growth_does_not_depend_on_the_start_of_a_window(calibrated, base_run, name):
     order, amp = _dominant(base_run)
-    o2, a2 = _dominant(evolve(calibrated, **CASES, **_variant(name)))
+    simulation, extra = _variant(calibrated, name)
+    o2, a2 = _dominant(evolve(simulation, **CASES, **extra))
     assert list(o2) == list(order) == [20, 19]
     np.testing.assert_allclose(a2, amp, rtol=0.05)
     assert np.all(amp > 3e-6)                       # a polygon, not noise
 
 
 def test_angle_origin_turns_the_profile_exactly(calibrated, base_run):
-    shifted = evolve(calibrated, **CASES, **_variant("angle origin + 1 rad"))
+    simulation, extra = _variant(calibrated, "angle origin + 1 rad")
+    shifted = evolve(simulation, **CASES, **extra)
     back = from_coefficients(rotate(order_coefficients(shifted.profiles.deviation_m), 1.0), 512)
     ref = base_run.profiles.deviation_m
     # exact up to round-off, which the march's discrete choices (window lengths, probes) carry
@@ -137,7 +141,8 @@ def test_angle_origin_turns_the_profile_exactly(calibrated, base_run):
                                   "tolerances halved, probe doubled"])
 def test_growth_converges_in_step_window_and_tolerances(calibrated, base_run, name):
     order, amp = _dominant(base_run)
-    o2, a2 = _dominant(evolve(calibrated, **CASES, **_variant(name)))
+    simulation, extra = _variant(calibrated, name)
+    o2, a2 = _dominant(evolve(simulation, **CASES, **extra))
     assert list(o2) == list(order)
     np.testing.assert_allclose(a2, amp, rtol=0.05)
 
@@ -225,9 +230,9 @@ def test_evolve_cli_json_and_simulate_agree(capsys):
 
 
 def test_coherent_bound_is_labelled_and_does_not_depend_on_the_origin(calibrated):
-    a = evolve(calibrated, 300.0, diameter_m=0.875, distance_km=20_000, growth_model="coherent-bound")
-    b = evolve(calibrated, 300.0, diameter_m=0.875, distance_km=20_000, growth_model="coherent-bound",
-               origin_rad=1.0, numerics=GrowthNumerics(spinup_s=0.2 + 0.5 / 580.0))
+    a = evolve(WheelSimulation(calibrated, "coherent-bound"), 300.0, diameter_m=0.875, distance_km=20_000)
+    b = evolve(WheelSimulation(calibrated, "coherent-bound", GrowthNumerics(spinup_s=0.2 + 0.5 / 580.0)), 300.0,
+               diameter_m=0.875, distance_km=20_000, origin_rad=1.0)
     assert a.growth_model == "coherent-bound"
     np.testing.assert_allclose(a.dominant()[1], b.dominant()[1], rtol=0.01)
     # it bounds the closed loop from above

@@ -221,6 +221,7 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
+    from fleetwear.fleet.rundir import RunDir
     from fleetwear.fleet.shards import _read_committed
     old = tmp_path / "old"
     shutil.copytree(run_dir, old)
@@ -247,7 +248,7 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     assert r.summary["dominant_order_by_diameter_band"] == fleetwear.load_run(run_dir).summary[
         "dominant_order_by_diameter_band"]
     # a resumed old run: its committed parts come back in today's schema, nulls where not self-excited
-    back = _read_committed(old, POISONED, SimpleNamespace(next_step=N_STEPS, parts=None))["lifecycle"]
+    back = _read_committed(RunDir(old), POISONED, SimpleNamespace(next_step=N_STEPS, parts=None))["lifecycle"]
     assert len(back) == N_STEPS and all(t.schema.equals(LIFECYCLE_SCHEMA) for t in back)
     mine = new.filter(pc.equal(new["wheel_id"], POISONED))
     got = pa.concat_tables(back)

@@ -192,7 +192,8 @@ def test_plots_smoke(tmp_path):
 def test_grown_order_reports_uniform_unless_an_order_stands_out():
     """A dominant order only where it stands GROWN_MARGIN_DB (6 dB, twice the amplitude) above
     the band's median: a fresh residual (every order at one level) is uniform (docs/wear.md §10)."""
-    from fleetwear.analysis.polygon_growth import initial_roughness, order_reason
+    from fleetwear.analysis.polygon_growth import order_reason
+    from fleetwear.growth.profiles import initial_roughness
     fresh = initial_roughness(0, np.arange(4), 1.0)
     order, amp, grown = pg.grown_order(fresh)
     assert not grown.any() and np.all(order == 0)

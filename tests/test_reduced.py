@@ -7,6 +7,7 @@ from fleetwear.analysis.polygon_growth import evolve
 from fleetwear.engine.batch import WheelBatch
 from fleetwear.growth import reduced, reduced_tables
 from fleetwear.growth.models import Reduced
+from fleetwear.growth.simulation import WheelSimulation
 from fleetwear.physics import limit_cycle, loop_gain, wheel
 
 NODE_KMH = 288.0          # a lattice node at the preset's load and damping: one cell to build
@@ -87,7 +88,7 @@ def test_reduced_follows_the_closed_loop_while_the_polygon_grows(model, params):
     §11-§12); to 50,000 km the reduced model stays within 15 % of the closed loop."""
     kw = dict(diameter_m=0.92, distance_km=50_000.0, wheel_ids=[0])
     closed = evolve(params, NODE_KMH, **kw)
-    red = evolve(params, NODE_KMH, growth_model=model, **kw)
+    red = evolve(WheelSimulation(params, model), NODE_KMH, **kw)
     a_closed, a_red = closed.order_amplitude_m[:, 0, 20], red.order_amplitude_m[:, 0, 20]
     assert np.all(np.abs(a_red / a_closed - 1.0) < 0.15), a_red / a_closed
     # the mean wear per revolution is the cycle's: the diameters agree to 3 %
@@ -97,10 +98,10 @@ def test_reduced_follows_the_closed_loop_while_the_polygon_grows(model, params):
 
 def test_reduced_results_do_not_depend_on_the_substeps_or_the_angle_origin(model, params):
     kw = dict(diameter_m=0.92, distance_km=100_000.0, wheel_ids=[0])
-    base = evolve(params, NODE_KMH, growth_model=model, **kw)
+    base = evolve(WheelSimulation(params, model), NODE_KMH, **kw)
     fine = Reduced(model.grid, substeps=2 * model.substeps)      # the same cells (cache): only the march differs
-    halved = evolve(params, NODE_KMH, growth_model=fine, **kw)
-    turned = evolve(params, NODE_KMH, growth_model=model, origin_rad=1.3, **kw)
+    halved = evolve(WheelSimulation(params, fine), NODE_KMH, **kw)
+    turned = evolve(WheelSimulation(params, model), NODE_KMH, origin_rad=1.3, **kw)
     a = base.order_amplitude_m[-1, 0, 20]
     assert abs(halved.order_amplitude_m[-1, 0, 20] / a - 1.0) < 0.01
     assert np.allclose(turned.order_amplitude_m, base.order_amplitude_m, rtol=1e-9, atol=1e-15)
@@ -110,8 +111,8 @@ def test_a_stable_wheels_growing_order_stops_at_creep_reversal(cache, params):
     """Past the Hopf point's damping (ξ = 0.11 > ξc at 300 km/h) the forced resonance grows an
     order until its lateral vibration reverses the creep speed (docs/wear.md §10)."""
     m = Reduced()
-    hist = evolve(params, 300.0, diameter_m=0.875, damping_ratio=0.111, distance_km=300_000.0, step_km=50_000.0,
-                  wheel_ids=[0], growth_model=m)
+    hist = evolve(WheelSimulation(params, m), 300.0, diameter_m=0.875, damping_ratio=0.111, distance_km=300_000.0,
+                  step_km=50_000.0, wheel_ids=[0])
     assert not hist.self_excited.any()
     order, amp = hist.dominant((10, 40))
     cap = loop_gain.creep_reversal_amplitude_m(params, order[0], 300 / 3.6, hist.diameter_m[-1, 0],

@@ -10,7 +10,8 @@ from fleetwear.growth.march import advance
 from fleetwear.growth.models import ClosedLoop
 from fleetwear.growth.numerics import GrowthNumerics
 from fleetwear.growth.window import WheelDynamics
-from fleetwear.analysis.polygon_growth import WheelProfiles, evolve, initial_roughness
+from fleetwear.analysis.polygon_growth import evolve
+from fleetwear.growth.profiles import WheelProfiles, initial_roughness
 from fleetwear.cli.main import main
 from fleetwear.physics import polygon, wear
 

@@ -1,0 +1,1 @@
+"""Single-wheel studies: stability, Hopf points, one window, polygon growth over mileage, the paper's figures."""

@@ -1,4 +1,4 @@
-"""Growth checked against repeated measurements (``fleetwear validate --growth FILE``).
+"""Growth checked against repeated measurements (``fleetwear validate`` with a growth file).
 
 For every wheel measured in two or more campaigns (:mod:`fleetwear.io.measured`), the model
 runs from the first campaign's profile and diameter over the mileage to each later campaign
@@ -45,8 +45,10 @@ def check_growth(params, path, speed_kmh: float = 300.0, growth_model=None, revo
     module docstring); ``params`` a :class:`~fleetwear.presets.WheelRailParameters`."""
     from ..growth.models import DEFAULT_GROWTH_MODEL
     from ..growth.numerics import GrowthNumerics
+    from ..growth.simulation import WheelSimulation
     from ..io.schema import N_PROFILE_BINS
-    from .polygon_growth import WheelProfiles, evolve
+    from ..growth.profiles import WheelProfiles
+    from .polygon_growth import evolve
     ms = on_model_grid(read_measurements(path), N_PROFILE_BINS)
     by_wheel = {}
     for m in ms:
@@ -70,8 +72,8 @@ def check_growth(params, path, speed_kmh: float = 300.0, growth_model=None, revo
         group = [p for p in pairs if p[2] == dist]
         first = np.array([p[0].deviation_um for p in group]) * 1e-6
         d_m = np.array([p[0].diameter_mm for p in group]) / 1e3
-        hist = evolve(params, speed_kmh, diameter_m=d_m, distance_km=dist, step_km=min(dist, 10000.0),
-                      growth_model=growth_model or DEFAULT_GROWTH_MODEL, numerics=numerics,
+        hist = evolve(WheelSimulation(params, growth_model or DEFAULT_GROWTH_MODEL, numerics), speed_kmh,
+                      diameter_m=d_m, distance_km=dist, step_km=min(dist, 10000.0),
                       profiles=WheelProfiles(d_m.copy(), first.copy()))
         predicted = hist.profiles.deviation_m * 1e6
         for i, (a, b, _) in enumerate(group):

@@ -1,22 +1,20 @@
 """The studies behind the tables of ``docs/wear.md``: invariance, convergence, the pairs, the lock.
 
-``.venv/bin/python -m fleetwear.analysis.growth_study invariance`` (or ``convergence``, ``pairs``,
-``lock``)
-prints one JSON object: for every case the dominant order in 10-40 after the distance and its
-amplitude [µm], per variant of the numerics, and the windows the march took. Every case starts
-from the roughness of wheel 0 (seed 0, 1 µm rms), so that the variants differ in the numerics
-only. Minutes of CPU; the tests run the invariance and step/window/tolerance rows on two cases.
+:func:`study` gives, for every case, the dominant order in 10-40 after the distance and its
+amplitude [µm], per variant of the numerics, and the windows the march took; :func:`lock_study`
+the lock threshold. Its command line, ``studies/growth_study.py invariance`` (or ``convergence``,
+``pairs``, ``lock``), prints one JSON object. Every case starts from the roughness of wheel 0
+(seed 0, 1 µm rms), so that the variants differ in the numerics only. Minutes of CPU; the tests run the invariance and step/window/tolerance rows on two cases.
 """
 from __future__ import annotations
 
-import argparse
-import contextlib
 import json
 import sys
 
 import numpy as np
 
 from ..growth.numerics import GrowthNumerics
+from ..growth.simulation import WheelSimulation
 
 #: issue 10's two invariance cases, then the Fig. 10 and Table 1 wheels and the paper's
 #: "finally uniform" speeds, (speed [km/h], diameter [m])
@@ -77,7 +75,8 @@ def study(params, cases, variants=INVARIANCE_VARIANTS, distance_km=100_000.0, re
         numerics, extra = VARIANTS[name]
         kw = dict(distance_km=distance_km, step_km=10_000.0, wheel_ids=[0] * v.size)
         kw.update(extra)
-        h = evolve(params, v, diameter_m=d, numerics=GrowthNumerics(**{**(common or {}), **numerics}), **kw)
+        h = evolve(WheelSimulation(params, numerics=GrowthNumerics(**{**(common or {}), **numerics})), v,
+                   diameter_m=d, **kw)
         order, amp = h.dominant((10, 40))
         row = {"orders": order.tolist(), "amplitude_um": np.round(amp * 1e6, 3).tolist(),
                "windows": h.windows.sum(axis=0).tolist(),
@@ -105,41 +104,3 @@ def lock_study(params, detuning_hz=(0.5, 1.0, 2.0, 4.0, 8.0), order=20) -> dict:
                                                    np.geomspace(0.01, 10.0, 25))
     return {"order": order, "detuning_hz": list(detuning_hz), "simulated_detuning_hz": simulated.tolist(),
             "threshold_um": measured.tolist(), "adler_um": adler.tolist()}
-
-
-def main(argv=None) -> int:
-    from ..presets import DEFAULT_PRESET, load_preset
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.growth_study", description=__doc__.split("\n\n")[0])
-    ap.add_argument("table", choices=["invariance", "convergence", "pairs", "lock"])
-    ap.add_argument("--preset", default=DEFAULT_PRESET)
-    ap.add_argument("--no-conjugate-pairs", action="store_true",
-                    help="every variant with GrowthNumerics(conjugate_pairs=False): one complex gain per order")
-    ap.add_argument("--tolerances-halved", action="store_true",
-                    help="convergence: every variant with the tolerances halved (as if that were the default)")
-    ap.add_argument("--case", default=None, metavar="KMH/MM",
-                    help="convergence: only this case of CONVERGENCE_CASES, e.g. 198/920")
-    args = ap.parse_args(argv)
-    p = load_preset(args.preset)
-    common = {**({"conjugate_pairs": False} if args.no_conjugate_pairs else {}),
-              **(TOLERANCES_HALVED if args.tolerances_halved else {})}
-    cases = CONVERGENCE_CASES
-    if args.case is not None:
-        cases = tuple(c for c in CONVERGENCE_CASES if f"{c[0]:g}/{1e3 * c[1]:g}" == args.case)
-        if not cases:
-            ap.error(f"--case {args.case}: one of {', '.join(f'{c[0]:g}/{1e3 * c[1]:g}' for c in CONVERGENCE_CASES)}")
-    with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
-        if args.table == "invariance":
-            res = study(p, INVARIANCE_CASES)
-        elif args.table == "convergence":
-            res = study(p, cases, CONVERGENCE_VARIANTS, report_orders=[CONVERGENCE_ORDERS] * len(cases),
-                        common=common or None)
-        elif args.table == "pairs":
-            res = study(p, PAIR_CASES, PAIR_VARIANTS, report_orders=PAIR_ORDERS)
-        else:
-            res = lock_study(p)
-    print(json.dumps(res))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -8,15 +8,11 @@ wherever either exceeds 0.2 in magnitude.
 Past the Hopf point the same holds for every order that is not :func:`paired` (a conjugate
 coupling, which no per-order gain describes).
 
-``.venv/bin/python -m fleetwear.analysis.linear_check [--grid stable|self-excited|quick]``
-prints one JSON object (minutes of CPU); ``docs/wear.md`` §10 quotes it.
+:func:`summary` of :func:`compare` on :data:`CHECK_GRID` (or ``SELF_EXCITED_GRID``, ``QUICK_GRID``)
+is what ``docs/wear.md`` §10 quotes (minutes of CPU). Its command line, one JSON object on
+stdout, is ``studies/linear_check.py``.
 """
 from __future__ import annotations
-
-import argparse
-import contextlib
-import json
-import sys
 
 import numpy as np
 
@@ -106,27 +102,3 @@ def summary(df, cells_asked: int) -> dict:
             "within_share": float(df["within"].mean()), "same_sign_share": float(df["same_sign"].mean()),
             "max_abs_error_per_10000km": float(err.max()), "p99_abs_error_per_10000km": float(err.quantile(0.99)),
             "worst": None if worst is None else {k: (float(v) if k != "order" else int(v)) for k, v in worst.items()}}
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.linear_check", description=__doc__.split("\n")[0])
-    ap.add_argument("--grid", choices=["stable", "self-excited", "quick"], default="stable",
-                    help="the 135 stable cells (default), 90 self-excited ones, or three stable cells")
-    ap.add_argument("--csv", help="also write the rows to this CSV file")
-    args = ap.parse_args(argv)
-    from .. import taichi_runtime
-    from ..presets import load_preset
-    taichi_runtime.console()
-    grid = {"stable": CHECK_GRID, "self-excited": SELF_EXCITED_GRID, "quick": QUICK_GRID}[args.grid]
-    with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
-        df = compare(load_preset(), **grid)
-    if args.csv:
-        df.to_csv(args.csv, index=False)
-    cells = int(np.prod([len(v) for v in grid.values()]))
-    json.dump(summary(df, cells), sys.stdout, indent=1)
-    print()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -2,25 +2,22 @@
 
 Wheels are drawn at operating points of the default fleet's distributions (speeds of both
 routes, diameters 830-920 mm, loads and dampings), off the reduced model's lattice nodes, and
-grown by both models from the same roughness over ``--distance-km``, without reprofiling.
+grown by both models from the same roughness over ``distance_km``, without reprofiling.
 Per step and wheel: the largest order of orders 10-40 and its amplitude. The criteria of issue 21: the same dominant order in >= 95 % of the rows whose
 closed-loop amplitude is > 1 µm, the amplitude error's median <= 10 % and p95 <= 25 %.
 
-``python -m fleetwear.analysis.model_check --wheels 24`` prints one JSON object
-(``docs/wear.md`` §12), ``--cases`` the one-wheel comparison of :data:`CASES`, ``--seeds 8`` the
-closed loop's spread over roughness draws; ``--png FILE`` plots reduced against closed loop. Minutes: the closed
-loop's march, and the reduced model's cells the first time (cached after).
+:func:`compare` (24 wheels by default) gives the check's rows and figures (``docs/wear.md`` §12),
+:func:`cases` the one-wheel comparison of :data:`CASES`, :func:`seed_spread` (``n_seeds`` 8) the
+closed loop's spread over roughness draws; :func:`plot` plots reduced against closed loop. Minutes:
+the closed loop's march, and the reduced model's cells the first time (cached after). Its command
+line, one JSON object on stdout, is ``studies/model_check.py``.
 """
 from __future__ import annotations
-
-import argparse
-import contextlib
-import json
-import sys
 
 import numpy as np
 
 from ..growth.models import ClosedLoop, Reduced
+from ..growth.simulation import WheelSimulation
 from ..io.paths import PNG_SOFTWARE
 from .polygon_growth import evolve
 from ..physics.polygon import DOMINANT_BAND
@@ -48,9 +45,9 @@ def compare(params, n_wheels=24, distance_km=300_000.0, step_km=10_000.0, seed=7
     """Both models on the same wheels (module docstring): the rows and the criteria's figures."""
     speed, diameter, load, damping = operating_points(params, n_wheels, seed)
     kw = dict(diameter_m=diameter, load_n=load, damping_ratio=damping, distance_km=distance_km, step_km=step_km,
-              wheel_ids=np.arange(n_wheels), engine=engine)
-    closed = evolve(params, speed, growth_model=ClosedLoop(), **kw)
-    red = evolve(params, speed, growth_model=Reduced(), **kw)
+              wheel_ids=np.arange(n_wheels))
+    closed = evolve(WheelSimulation(params, ClosedLoop(), engine=engine), speed, **kw)
+    red = evolve(WheelSimulation(params, Reduced(), engine=engine), speed, **kw)
     rows = []
     for k in range(closed.distance_km.size):
         oc, ac = closed.dominant(DOMINANT_BAND, step=k)
@@ -69,7 +66,7 @@ def compare(params, n_wheels=24, distance_km=300_000.0, step_km=10_000.0, seed=7
 
 
 CASES = ((300.0, 0.875), (288.0, 0.920), (300.0, 0.915), (300.0, 0.830), (250.0, 0.900))
-"""(speed [km/h], diameter [m]) of the one-wheel comparison (``--cases``, ``docs/wear.md`` §12)."""
+"""(speed [km/h], diameter [m]) of the one-wheel comparison (:func:`cases`, ``docs/wear.md`` §12)."""
 
 
 def cases(params, distance_km=100_000.0, engine=None) -> list[dict]:
@@ -78,9 +75,9 @@ def cases(params, distance_km=100_000.0, engine=None) -> list[dict]:
     after every 10,000 km, and the worn diameter [mm]."""
     speed = np.array([c[0] for c in CASES])
     diameter = np.array([c[1] for c in CASES])
-    kw = dict(diameter_m=diameter, distance_km=distance_km, wheel_ids=np.zeros(len(CASES), dtype=int), engine=engine)
-    closed = evolve(params, speed, growth_model=ClosedLoop(), **kw)
-    red = evolve(params, speed, growth_model=Reduced(), **kw)
+    kw = dict(diameter_m=diameter, distance_km=distance_km, wheel_ids=np.zeros(len(CASES), dtype=int))
+    closed = evolve(WheelSimulation(params, ClosedLoop(), engine=engine), speed, **kw)
+    red = evolve(WheelSimulation(params, Reduced(), engine=engine), speed, **kw)
     order, _ = closed.dominant(DOMINANT_BAND)
     return [{"speed_kmh": float(speed[i]), "diameter_mm": float(diameter[i] * 1e3), "order": int(order[i]),
              "distance_km": closed.distance_km.tolist(),
@@ -97,8 +94,8 @@ def seed_spread(params, n_seeds=8, speed_kmh=300.0, diameter_m=0.875, distance_k
     four largest orders at the end. How far one reference trajectory per operating point could
     stand for every wheel there."""
     n = int(n_seeds)
-    hist = evolve(params, np.full(n, speed_kmh), diameter_m=np.full(n, diameter_m), distance_km=distance_km,
-                  wheel_ids=np.arange(n), growth_model=ClosedLoop(), engine=engine)
+    hist = evolve(WheelSimulation(params, ClosedLoop(), engine=engine), np.full(n, speed_kmh),
+                  diameter_m=np.full(n, diameter_m), distance_km=distance_km, wheel_ids=np.arange(n))
     amp = hist.order_amplitude_m * 1e6
     lo, hi = DOMINANT_BAND
     dom = np.argmax(amp[:, :, lo:hi + 1], axis=2) + lo
@@ -147,45 +144,3 @@ def plot(result, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=80, metadata={"Software": PNG_SOFTWARE})
     plt.close(fig)
-
-
-def main(argv=None) -> int:
-    from ..presets import DEFAULT_PRESET, load_preset
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.model_check", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--wheels", type=int, default=24)
-    ap.add_argument("--distance-km", type=float, default=300_000.0)
-    ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--preset", default=DEFAULT_PRESET)
-    ap.add_argument("--png", default=None, help="plot reduced against closed loop into this PNG")
-    ap.add_argument("--rows", action="store_true", help="include every row in the JSON")
-    ap.add_argument("--cases", action="store_true", help="the one-wheel comparison of CASES over 100,000 km instead")
-    ap.add_argument("--seeds", type=int, default=0,
-                    help="instead: the closed loop at 300 km/h, 875 mm from this many roughness draws")
-    ap.add_argument("--force", action="store_true", help="replace a file at --png that fleetwear did not write")
-    args = ap.parse_args(argv)
-    if args.png:           # before minutes of work: a writable path, not a file fleetwear did not write
-        from ..errors import UserInputError
-        from ..io.paths import check_replaceable, check_writable
-        try:
-            check_replaceable(check_writable(args.png, "--png", suffix=".png"), "--png", args.force)
-        except UserInputError as exc:
-            print(f"{ap.prog}: error: {exc}", file=sys.stderr)
-            return 2
-    p = load_preset(args.preset)
-    if args.cases or args.seeds:
-        with contextlib.redirect_stdout(sys.stderr):
-            out = cases(p) if args.cases else seed_spread(p, args.seeds)
-            print(json.dumps(out), file=sys.__stdout__)
-        return 0
-    with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
-        res = compare(p, args.wheels, args.distance_km, seed=args.seed)
-    if args.png:
-        plot(res, args.png)
-    if not args.rows:
-        res.pop("rows")
-    print(json.dumps(res))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,7 @@
 """Reproduce the figures of Dong & Cao (2022) into one folder (``fleetwear paper``).
 
 Each figure function writes PNG files (and Parquet data where the figure has any) and returns
-a dict of the numbers it found, which ``fleetwear paper --json`` prints.
+a dict of the numbers it found, which ``fleetwear paper`` prints as JSON.
 """
 from __future__ import annotations
 
@@ -145,14 +145,15 @@ def fig10bi(params, out, distance_km=100_000.0, step_km=10_000.0, revolutions=20
     from ..physics.polygon import order_level_db
     from ..plots.polar import plot_polar_profile
     from ..growth.numerics import GrowthNumerics
+    from ..growth.simulation import WheelSimulation
     from .polygon_growth import evolve
     cases = [(27, 920), (36, 920), (198, 920), (234, 920), (252, 920), (270, 920), (288, 920),
              (308, 920), (324, 920), (342, 920), (300, 915), (300, 875), (300, 830)]
     speeds = np.array([c[0] for c in cases], dtype=float)
     diam = np.array([c[1] for c in cases], dtype=float) / 1e3
-    hist = evolve(params, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km,
-                  growth_model=growth_model,
-                  numerics=GrowthNumerics(revolutions=revolutions, aligned_revolutions=aligned_revolutions))
+    simulation = WheelSimulation(params, growth_model, GrowthNumerics(revolutions=revolutions,
+                                                                      aligned_revolutions=aligned_revolutions))
+    hist = evolve(simulation, speeds, diameter_m=diam, distance_km=distance_km, step_km=step_km)
     order, amp, grown = hist.grown((10, 40))
     rows = []
     fig = Figure(figsize=(30, 22))

@@ -1,10 +1,11 @@
 """The wheel's out-of-round profile over mileage: one or a few wheels at fixed operating points.
 
 :func:`evolve` runs the growth models of :mod:`fleetwear.growth.models` over a distance in
-mileage steps; it is what ``fleetwear evolve``, ``simulate --distance-km``, ``validate`` and the
+mileage steps; it is what ``fleetwear evolve``, ``simulate`` over a distance, ``validate`` and the
 paper's Fig. 10b-i run, and a fleet run steps its wheels through the same
 :func:`~fleetwear.growth.march.advance`. Every wheel starts from a keyed random roughness
-(:func:`initial_roughness`), as if just reprofiled: growth needs a seed. See ``docs/wear.md``.
+(:func:`fleetwear.growth.profiles.initial_roughness`), as if just reprofiled: growth needs a
+seed. See ``docs/wear.md``.
 """
 from __future__ import annotations
 
@@ -16,88 +17,11 @@ from ..engine.batch import WheelBatch
 from ..errors import UserInputError
 from ..io.schema import N_PROFILE_BINS
 from ..physics import polygon
-from ..streams import uniforms
-from ..growth import models
 from ..growth.march import SubstepMemory
 from ..growth.models import DEFAULT_GROWTH_MODEL
-from ..growth.numerics import GrowthNumerics
-from ..growth.window import MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, order_coefficients, rotate
-
-#: rms of the roughness a wheel starts from when none is given [µm] (the fleet's default
-#: residual median; an assumption, docs/config.md)
-INITIAL_ROUGHNESS_UM = 1.0
-#: the roughness covers orders 1 .. this (every marched order has a seed)
-ROUGHNESS_MAX_ORDER = MAX_MARCHED_ORDER
-
-
-@dataclass
-class WheelProfiles:
-    """Diameters and radius deviations of a batch of wheels (wheel-fixed frame).
-
-    Attributes
-    ----------
-    diameter_m : (n,) mean diameter D [m]
-    deviation_m : (n, K) radius deviation δr(θ) from D/2 at the bin centres θ_k = 2π (k + ½)/K [m] (mean zero)
-    """
-
-    diameter_m: np.ndarray
-    deviation_m: np.ndarray
-
-    @classmethod
-    def round(cls, diameter_m, n_bins=N_PROFILE_BINS):
-        d = np.atleast_1d(np.asarray(diameter_m, dtype=float)).copy()
-        return cls(d, np.zeros((d.size, n_bins)))
-
-    @property
-    def radius_m(self) -> np.ndarray:
-        """Absolute radius r(θ) = D/2 + δr(θ) [m], (n, K)."""
-        return 0.5 * self.diameter_m[:, None] + self.deviation_m
-
-    def copy(self) -> "WheelProfiles":
-        return WheelProfiles(self.diameter_m.copy(), self.deviation_m.copy())
-
-
-def roughness_from_phases(amplitude_um, phases_rad, n_bins: int) -> np.ndarray:
-    """A random roughness [m] of rms ``amplitude_um`` µm spread evenly over orders 1 ..
-    ``phases_rad.shape[-1]`` at the given phases (``phases_rad``: (n, n_orders) for an (n,)
-    amplitude, or (n_orders,) for a scalar); each order then has the level
-    ``20 lg(amplitude_um) − 10 lg(n_orders)`` dB re 1 µm."""
-    amp = np.asarray(amplitude_um, dtype=float)
-    if amp.ndim > 1 or not np.all(np.isfinite(amp)) or np.any(amp < 0):
-        raise UserInputError("residual amplitude_um", amplitude_um, "finite amplitudes >= 0 [µm]")
-    k = int(n_bins)
-    a = np.atleast_1d(amp)
-    phases = np.asarray(phases_rad, dtype=float).reshape(a.size, -1)
-    n_orders = phases.shape[1]
-    per_order = a[:, None] * 1e-6 * np.sqrt(2.0 / n_orders)  # Σ A²/2 = rms²
-    spec = np.zeros((a.size, k // 2 + 1), dtype=complex)
-    spec[:, 1:n_orders + 1] = 0.5 * k * per_order * np.exp(1j * phases)
-    r = np.fft.irfft(spec, n=k, axis=-1)
-    return r[0] if amp.ndim == 0 else r
-
-
-def roughness_orders(n_bins: int, max_order: int = ROUGHNESS_MAX_ORDER) -> int:
-    """Orders of a roughness profile: ``min(max_order, (n_bins - 1) // 2)`` (checked)."""
-    k = int(n_bins)
-    if k < 3:
-        raise UserInputError("n_bins", n_bins, "at least 3 samples per revolution")
-    n_orders = min(int(max_order), (k - 1) // 2)
-    if n_orders < 1:
-        raise UserInputError("max_order", max_order, "an order >= 1")
-    return n_orders
-
-
-def initial_roughness(seed: int, wheel_ids, rms_um, n_bins: int = N_PROFILE_BINS,
-                      max_order: int = ROUGHNESS_MAX_ORDER) -> np.ndarray:
-    """The roughness [m], (n, n_bins), a wheel starts from: rms ``rms_um`` (n,) [µm] over orders
-    1 .. ``max_order``, phases keyed on (``seed``, wheel id, order), so that a wheel of a fleet
-    run and the same wheel in :func:`evolve` start alike (:mod:`fleetwear.streams`)."""
-    ids = np.atleast_1d(np.asarray(wheel_ids, dtype=np.int64))
-    n_orders = roughness_orders(n_bins, max_order)
-    orders = np.arange(1, n_orders + 1, dtype=np.int64)
-    phases = 2.0 * np.pi * uniforms(seed, "initial_phase", ids[:, None], orders[None, :])
-    rms = np.broadcast_to(np.asarray(rms_um, dtype=float), ids.shape)
-    return roughness_from_phases(rms, phases.reshape(ids.size, n_orders), n_bins).reshape(ids.size, -1)
+from ..growth.profiles import INITIAL_ROUGHNESS_UM, WheelProfiles, initial_roughness
+from ..growth.simulation import WheelSimulation
+from ..growth.window import WheelDynamics, from_coefficients, order_coefficients, rotate
 
 
 def order_reason(order, line_over_f2, self_excited: bool) -> str:
@@ -165,34 +89,29 @@ class GrowthHistory:
         return lo + i, sub[np.arange(sub.shape[0]), i]
 
 
-def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10_000.0,
-           load_n=None, damping_ratio=None, kd=None, nd=None, growth_model=DEFAULT_GROWTH_MODEL,
-           numerics: GrowthNumerics | None = None, profiles: WheelProfiles | None = None,
+def evolve(simulation, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10_000.0,
+           load_n=None, damping_ratio=None, kd=None, nd=None, profiles: WheelProfiles | None = None,
            origin_rad=0.0, seed: int = 0, wheel_ids=None, roughness_um=INITIAL_ROUGHNESS_UM,
-           feedback: bool = True, n_bins=N_PROFILE_BINS, engine=None, line_method: str = "spectral") -> GrowthHistory:
+           n_bins=N_PROFILE_BINS) -> GrowthHistory:
     """Grow the polygons of wheels run at fixed operating points over ``distance_km`` [km].
 
     Parameters
     ----------
-    params : WheelRailParameters
+    simulation : :class:`~fleetwear.growth.simulation.WheelSimulation` (growth model,
+        numerics, engine, feedback), or WheelRailParameters for its defaults
     speed_kmh, diameter_m, load_n, damping_ratio, kd, nd : operating point of each wheel
         (scalars or arrays; the preset's defaults where None)
     distance_km, step_km : distance [km] in steps of ``step_km`` (the last may be shorter); a
         step is what a fleet run reports, the closed loop subdivides it as it needs
-    growth_model : a name of :data:`fleetwear.growth.models.GROWTH_MODELS` or a model
-    numerics : :class:`~fleetwear.growth.numerics.GrowthNumerics` (window, spin-up, kick, ...)
     profiles : start profiles; by default :func:`initial_roughness` of ``roughness_um`` µm rms,
-        keyed on ``seed`` and ``wheel_ids`` (default 0, 1, ...)
+        keyed on ``seed`` and ``wheel_ids`` (default 0, 1, ...), ``n_bins`` samples
     origin_rad : where the wheel-fixed angle origin lies, measured from the material point at
         the contact at the start [rad]: the profiles are expressed in that frame (turned by
         it) and the contact starts at angle ``origin_rad``. A numerical choice: the results
         come out turned by exactly it (``tests/test_growth.py``)
-    feedback : the profile acts on the contact load (closed loop; False: no profile feedback)
     """
-    from ..engine.taichi_engine import default_engine
-    model = models.growth_model(growth_model)
-    numerics = numerics or GrowthNumerics()
-    engine = engine or default_engine(params)
+    sim = simulation if isinstance(simulation, WheelSimulation) else WheelSimulation(simulation)
+    params, model = sim.params, sim.model
     batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=load_n, damping_ratio=damping_ratio,
                                    dynamic_load_coefficient=kd, dynamic_load_ratio=nd, diameter_m=diameter_m)
     n = batch.n_wheels
@@ -217,8 +136,7 @@ def evolve(params, speed_kmh, diameter_m=None, distance_km=100_000.0, step_km=10
     done = 0.0
     for k in range(n_steps):
         km = min(step_km, distance_km - done)
-        step = model.advance(engine, params, batch, profiles, theta, np.full(n, km), numerics, dynamics,
-                             feedback=feedback, line_method=line_method, memory=memory)
+        step = sim.advance(batch, profiles, theta, np.full(n, km), dynamics, memory)
         done += km
         hist["amp"].append(polygon.order_spectrum(profiles.deviation_m))
         hist["d"].append(profiles.diameter_m.copy())

@@ -9,15 +9,11 @@ closed loop's march of a wheel against two reductions of it, on the same wheel a
 * ``describing``: the closed loop's own window on a profile of that one order alone, at a grid
   of amplitudes: the growth of the order as a function of its amplitude (a describing function).
 
-``python -m fleetwear.analysis.reduced_check --speed-kmh 300 --diameter-mm 875`` prints one JSON
-object (``docs/wear.md`` §11). Tens of seconds.
+:func:`check` gives both beside the closed loop for one wheel (``docs/wear.md`` §11: ``speed_kmh``
+300, ``diameter_m`` 0.875). Tens of seconds. Its command line, one JSON object on stdout, is
+``studies/reduced_check.py``.
 """
 from __future__ import annotations
-
-import argparse
-import contextlib
-import json
-import sys
 
 import numpy as np
 
@@ -26,7 +22,8 @@ from ..growth.numerics import GrowthNumerics
 from ..growth.window import WheelDynamics, from_coefficients, growth_window, order_coefficients
 from ..physics import limit_cycle, loop_gain, stability, wear, wheel
 from ..io.schema import N_PROFILE_BINS
-from .polygon_growth import evolve, initial_roughness
+from ..growth.profiles import initial_roughness
+from .polygon_growth import evolve
 
 #: orders marched by the reduction [-]
 ORDERS = 60
@@ -118,21 +115,3 @@ def check(params, speed_kmh, diameter_m, distance_km=100_000.0) -> dict:
                        "growth_um_per_10000km": np.round(growth, 3).tolist(), "locked": locked.tolist(),
                        "line_hz": np.round(line, 3).tolist()},
     }
-
-
-def main(argv=None) -> int:
-    from ..presets import DEFAULT_PRESET, load_preset
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.reduced_check", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--speed-kmh", type=float, default=300.0)
-    ap.add_argument("--diameter-mm", type=float, default=875.0)
-    ap.add_argument("--preset", default=DEFAULT_PRESET)
-    args = ap.parse_args(argv)
-    p = load_preset(args.preset)
-    with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
-        res = check(p, args.speed_kmh, args.diameter_mm / 1e3)
-    print(json.dumps(res))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -3,7 +3,7 @@
 :func:`stability`, :func:`hopf`, :func:`simulate`, :func:`evolve` and :func:`validate` check
 their inputs (one-line :class:`~fleetwear.errors.UserInputError`), run the analysis and
 return a :class:`StudyResult`: its entries are attributes (``r.frequency_hz``) and
-:meth:`StudyResult.to_dict` gives the JSON-ready dict that ``fleetwear <study> --json``
+:meth:`StudyResult.to_dict` gives the JSON-ready dict that ``fleetwear <study>`` prints as JSON
 prints, key for key.
 
 Inputs are in the units of their names: speeds [km/h], loads [kN], diameters [mm],
@@ -58,7 +58,10 @@ class SimulateResult(StudyResult):
 
 
 class EvolveResult(StudyResult):
-    """:func:`evolve`: the polygon through mileage (``history``) and where it ends."""
+    """:func:`evolve`: the polygon through mileage (``history``) and where it ends; the final
+    radius profile as ``profile_m`` [m]."""
+
+    __slots__ = ("profile_m",)
 
 
 class ValidateResult(StudyResult):
@@ -225,7 +228,7 @@ def simulate(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, load_k
            "rotation_hz": float(run.rotation_hz[0]),
            "frequency_over_rotation": float(run.polygon_order_exact[0])}
     grown = evolve(params, speed_kmh, diameter_mm=diameter_mm, distance_km=distance_km, step_km=step_km,
-                   load_kn=load_kn, damping_ratio=damping_ratio, kd=kd, nd=nd, _keep_profile=True)
+                   load_kn=load_kn, damping_ratio=damping_ratio, kd=kd, nd=nd)
     out.update({"distance_km": distance_km, "growth_model": grown["growth_model"],
                 "polygon_order": grown["dominant_order"], "uniform": grown["uniform"], "reason": grown["reason"],
                 "polygon_amplitude_um": grown["polygon_amplitude_um"],
@@ -259,20 +262,33 @@ def _simulate_files(prefix, run, params, speed_kmh, distance_km, out, profile_m,
             "data": [f"{prefix}_history.parquet", f"{prefix}_spectrum.parquet"]}
 
 
-class _Grown(EvolveResult):
-    __slots__ = ("profile_m",)
+#: The numerical choices of :func:`evolve` (its ``numerics``); no result may depend on them.
+EVOLVE_NUMERICS = ("revolutions", "spinup_s", "kick_m", "theta0_deg")
 
 
 def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance_km=100000.0,
            step_km=10000.0, load_kn=None, damping_ratio=None, kd=None, nd=None, growth_model=None,
-           wear_law=None, revolutions=None, spinup_s=None, kick_m=None, theta0_deg=0.0,
-           roughness_um=1.0, seed=0, feedback=True, _keep_profile=False) -> EvolveResult:
+           wear_law=None, numerics: dict | None = None, roughness_um=1.0, seed=0,
+           feedback=True) -> EvolveResult:
     """One wheel through ``distance_km``: its polygon grown by the wear-dynamics loop
-    (:func:`fleetwear.analysis.polygon_growth.evolve`); ``None`` leaves a numerical option at
-    :class:`~fleetwear.growth.numerics.GrowthNumerics`' default."""
+    (:func:`fleetwear.analysis.polygon_growth.evolve`).
+
+    ``numerics``: the numerical choices, a dict of :data:`EVOLVE_NUMERICS`: the shortest window
+    ``revolutions``, the cold spin-up ``spinup_s`` [s], its kick ``kick_m`` [m] (each left out
+    at :class:`~fleetwear.growth.numerics.GrowthNumerics`' default) and the angle origin of the
+    wheel-fixed frame ``theta0_deg`` [deg] (0). The result also carries the final radius
+    profile r(θ) as ``profile_m`` [m] (not in ``to_dict()``).
+    """
     from ..growth.models import DEFAULT_GROWTH_MODEL
     from ..growth.numerics import GrowthNumerics
+    from ..growth.simulation import WheelSimulation
     from . import polygon_growth
+    choices = dict(numerics or {})
+    unknown = sorted(set(choices) - set(EVOLVE_NUMERICS))
+    if unknown:
+        raise UserInputError("numerics", unknown[0], f"one of {', '.join(EVOLVE_NUMERICS)}")
+    spinup_s, kick_m, revolutions = (choices.get(k) for k in ("spinup_s", "kick_m", "revolutions"))
+    theta0_deg = float(choices.get("theta0_deg") or 0.0)
     params = preset_params(preset, wear_law)
     speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
                                                        damping_ratio, kd, nd)
@@ -285,10 +301,11 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
     rough = require_nonnegative("roughness_um", roughness_um)
     if int(seed) != seed or not 0 <= seed <= 2**63 - 1:
         raise UserInputError("seed", seed, "an integer >= 0 and < 2**63")
-    hist = polygon_growth.evolve(params, speed_kmh, diameter_m=d_m, distance_km=distance_km, step_km=step_km, load_n=load_n,
-                damping_ratio=xi, kd=kd, nd=nd, growth_model=growth_model or DEFAULT_GROWTH_MODEL,
-                numerics=GrowthNumerics(**numerics), origin_rad=np.radians(theta0_deg), seed=int(seed),
-                roughness_um=rough, feedback=feedback)
+    simulation = WheelSimulation(params, growth_model or DEFAULT_GROWTH_MODEL, GrowthNumerics(**numerics),
+                                 feedback=feedback)
+    hist = polygon_growth.evolve(simulation, speed_kmh, diameter_m=d_m, distance_km=distance_km, step_km=step_km,
+                                 load_n=load_n, damping_ratio=xi, kd=kd, nd=nd, origin_rad=np.radians(theta0_deg),
+                                 seed=int(seed), roughness_um=rough)
     order, amp, grown = hist.grown(DOMINANT_BAND)
     spectrum = hist.order_amplitude_m[-1, 0]
     top = np.argsort(spectrum[1:])[::-1][:5] + 1
@@ -309,9 +326,7 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
     model = models.growth_model(hist.growth_model)
     if not model.closed_loop:
         out["note"] = f"an {model.kind}"
-    if not _keep_profile:
-        return EvolveResult(out)
-    r = _Grown(out)
+    r = EvolveResult(out)
     object.__setattr__(r, "profile_m", hist.profiles.radius_m[0])
     return r
 
@@ -325,15 +340,17 @@ def validate(preset=DEFAULT_PRESET, field=None, *, revolutions=20.0, distance_km
     from ..io.field import DEFAULT_FIELD_FILE, read_field_cases
     from ..growth.models import DEFAULT_GROWTH_MODEL
     from ..growth.numerics import GrowthNumerics
+    from ..growth.simulation import WheelSimulation
     from . import polygon_growth
     params = preset_params(preset, wear_law)
     field_file = str(DEFAULT_FIELD_FILE) if field is None else str(field)
     cases = read_field_cases(field_file)
     revs = checked_revolutions(revolutions)
     dist = require_positive("distance_km", distance_km)
-    hist = polygon_growth.evolve(params, cases["speed_kmh"].to_numpy(float), diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
-                distance_km=dist, step_km=min(dist, 10000.0), growth_model=growth_model or DEFAULT_GROWTH_MODEL,
-                numerics=GrowthNumerics(revolutions=revs))
+    simulation = WheelSimulation(params, growth_model or DEFAULT_GROWTH_MODEL, GrowthNumerics(revolutions=revs))
+    hist = polygon_growth.evolve(simulation, cases["speed_kmh"].to_numpy(float),
+                                 diameter_m=cases["diameter_mm"].to_numpy(float) / 1e3,
+                                 distance_km=dist, step_km=min(dist, 10000.0))
     order, _, grown = hist.grown(DOMINANT_BAND)
     rows = []
     for i, c in enumerate(cases.itertuples(index=False)):

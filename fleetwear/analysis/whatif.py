@@ -7,21 +7,15 @@ speed spread, each with its mechanism, from both derivations.
   the rate over the speeds a wheel runs at, step by step (the mean of ``−Re G_m`` over a normal
   speed distribution, Gauss–Hermite; alternating routes: the mean over the routes), the
   Bellette–Meehan reading of speed variation.
-* The **amplitude after 100,000 km** comes from the closed loop (``--closed-loop``): the same
+* The **amplitude after 100,000 km** comes from the closed loop (:func:`closed_loop_rows`): the same
   wheel (wheel 0's roughness) through 10 steps of 10,000 km, with a speed drawn per step for the
   spread rows (three speed sequences, their mean); beside it the lateral vibration at the end
   against the creep-reversal displacement ``Vb/ω``, the saturation mechanism.
 
-``.venv/bin/python -m fleetwear.analysis.whatif [--closed-loop]`` prints one JSON object (the
-linear rows in seconds, the closed loop in minutes).
+:func:`linear_rows` takes about a minute, :func:`closed_loop_rows` minutes. Its command line, one JSON
+object on stdout, is ``studies/whatif.py``.
 """
 from __future__ import annotations
-
-import argparse
-import contextlib
-import json
-import sys
-from dataclasses import replace
 
 import numpy as np
 
@@ -104,7 +98,7 @@ def closed_loop_rows(params, distance_km=100_000.0, step_km=10_000.0, repeats=3)
     from ..growth.numerics import GrowthNumerics
     from ..growth.window import WheelDynamics, growth_window
     from ..io.schema import N_PROFILE_BINS
-    from .polygon_growth import WheelProfiles, initial_roughness
+    from ..growth.profiles import WheelProfiles, initial_roughness
     ref = REFERENCE
     steps = int(round(distance_km / step_km))
     cases = ([("damping_ratio", xi, np.full((steps, 1), ref["speed_kmh"]), ref["load_n"], xi) for xi in DAMPINGS]
@@ -147,24 +141,3 @@ def closed_loop_rows(params, distance_km=100_000.0, step_km=10_000.0, repeats=3)
                      "lateral_amplitude_um": float(np.mean(last.amplitude_m[sel]) * 1e6),
                      "creep_reversal_um": float(np.mean(reversal[sel]) * 1e6)})
     return rows
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.analysis.whatif", description=__doc__.split("\n")[0])
-    ap.add_argument("--closed-loop", action="store_true", help="also the closed loop's amplitudes (minutes)")
-    args = ap.parse_args(argv)
-    from .. import taichi_runtime
-    from ..presets import load_preset
-    taichi_runtime.console()
-    params = load_preset()
-    with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
-        out = {"reference": REFERENCE, "linear": linear_rows(params)}
-        if args.closed_loop:
-            out["closed_loop"] = closed_loop_rows(params)
-    json.dump(out, sys.stdout, indent=1, default=str)
-    print()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

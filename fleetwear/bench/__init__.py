@@ -1,4 +1,4 @@
-"""Benchmark of the fleet dynamics engines and their peers: ``python -m fleetwear.bench`` (``make bench``).
+"""Benchmark of the fleet dynamics engines and their peers: ``fleetwear bench`` (``make bench``).
 
 Throughput is reported as *wheel-seconds per second*: simulated seconds × wheels per second of
 wall-clock time, compile time excluded (every engine runs a warm-up window first), best of a
@@ -43,6 +43,6 @@ Prints ONE JSON object (``R`` = the reference size, 4096 when timed)::
      "settings": {..., "load_average_1min": [before, after], "radau": {...}, "accuracy_sample": {...}}}
 """
 from .growth import fleet_step_cost
-from .runner import QUICK, main, run_benchmark
+from .runner import QUICK, BenchmarkPlan, run_benchmark, run_benchmark_quietly
 
-__all__ = ["QUICK", "fleet_step_cost", "main", "run_benchmark"]
+__all__ = ["QUICK", "BenchmarkPlan", "fleet_step_cost", "run_benchmark", "run_benchmark_quietly"]

@@ -21,7 +21,7 @@ def fleet_step_cost(params, engine, n_wheels, say=None, step_km=10_000.0, warm_s
     from ..growth.models import ClosedLoop, CoherentBound
     from ..growth.numerics import GrowthNumerics
     from ..growth.window import WheelDynamics, growth_window
-    from ..analysis.polygon_growth import WheelProfiles, initial_roughness
+    from ..growth.profiles import WheelProfiles, initial_roughness
     from ..engine.batch import WheelBatch
     rng = np.random.default_rng(0)
     speed = rng.uniform(240.0, 320.0, n_wheels)

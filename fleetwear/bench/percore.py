@@ -2,23 +2,35 @@
 Radau of equal accuracy, all in one child process.
 
 Taichi's thread count is fixed once per process (:mod:`fleetwear.taichi_runtime`), so the parent
-runs ``python -m fleetwear.bench --threads 1 --per-core SPEC`` and merges the JSON it prints;
+runs :func:`per_core` in a fresh Python process (:data:`CHILD`) and merges the JSON it prints;
 both sides of every ratio are timed in that child, alternating.
 """
 from __future__ import annotations
 
 import json
 
-from .common import load_average, rounded, run_child, timed_fleet
+from .. import taichi_runtime
+from .common import CHILD_MARK, load_average, rounded, run_child, timed_fleet
 from .dynamics import dynamics_rates
 from .peers import numba_engines, radau_rates
+
+
+CHILD = f"""
+import contextlib, json, sys
+from fleetwear import taichi_runtime
+from fleetwear.bench.percore import per_core
+taichi_runtime.console()
+with contextlib.redirect_stdout(sys.stderr):   # Taichi's banner stays off the marked line
+    out = per_core(json.loads(sys.argv[1]))
+print({CHILD_MARK!r} + json.dumps(out), flush=True)
+"""
 
 
 def run_per_core(spec: dict, timeout_s=900) -> dict:
     """Run :func:`per_core` in a fresh process at 1 thread and return its dict (adds
     ``"child_wall_s"``, the child's whole wall time with its imports and compiles [s])."""
-    out, wall = run_child(["-m", "fleetwear.bench", "--threads", "1", "--quiet", "--per-core", json.dumps(spec)],
-                          timeout_s, what="the per-core child (python -m fleetwear.bench --per-core)")
+    out, wall = run_child(["-c", CHILD, json.dumps(spec)], timeout_s, env={taichi_runtime.ENV_THREADS: "1"},
+                          what="the per-core child")
     out["child_wall_s"] = rounded(wall, 3)
     return out
 
@@ -30,7 +42,6 @@ def per_core(spec: dict) -> dict:
     ``repeats``, ``lanes``, ``interleave`` (Taichi's block), ``numba_lanes``, ``rtol`` (the
     matched Radau's), ``radau_wheels``, ``radau_window_s``, ``radau_repeats``.
     """
-    from .. import taichi_runtime
     from ..presets import load_preset
     taichi_runtime.init(1)
     from ..engine.numpy_reference import NumpyEngine

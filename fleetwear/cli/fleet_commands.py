@@ -81,10 +81,10 @@ def _args_compare(p):
 
 
 def _run_dir(path, where: str) -> Path:
-    """A complete run directory, else a one-line UserInputError (see
-    :func:`fleetwear.reporting.rundir.check_run_dir`)."""
-    from ..reporting.rundir import check_run_dir
-    return check_run_dir(path, where)
+    """A complete run directory, else a one-line UserInputError
+    (:meth:`fleetwear.fleet.rundir.RunDir.check_readable`)."""
+    from ..fleet.rundir import RunDir
+    return RunDir(path).check_readable(where).path
 
 
 def _field_lines(fc: dict) -> list[str]:
@@ -102,7 +102,7 @@ def _field_lines(fc: dict) -> list[str]:
 
 
 def cmd_run(args):
-    from ..fleet.outdir import check_out_dir, check_resume_dir, with_stored_overrides
+    from ..fleet.rundir import RunDir
     cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
                           threads=args.threads, shard_wheels=args.shard_wheels)
     if args.out == "":
@@ -121,10 +121,10 @@ def cmd_run(args):
                              f"{CPU_S_PER_WHEEL_STEP:g} CPU-s per wheel-step); pass --yes to run it anyway")
     # before any work (run_fleet checks again)
     if args.resume:
-        cfg = with_stored_overrides(cfg, out)
-        check_resume_dir(out, cfg)
+        cfg = RunDir(out).with_stored_overrides(cfg)
+        RunDir(out).check_resume(cfg)
     else:
-        check_out_dir(out, args.force)
+        RunDir(out).check_new(args.force)
     # the run initialises Taichi with cfg.run.threads (= --threads when given). Taichi
     # prints its banner to stdout (on import and on ti.init): keep stdout for the result.
     try:
@@ -136,8 +136,7 @@ def cmd_run(args):
         sys.stderr.write(_interrupted(args, out) + "\n")
         raise
     except OSError as exc:      # disk full, permissions: say what was kept
-        from ..fleet import checkpoint
-        if out.is_dir() and checkpoint.committed_checkpoints(out):
+        if RunDir(out).checkpoints():
             exc.fleetwear_hint = (f"the run in {out} keeps what it committed; continue it with "
                                   f"`fleetwear run {args.config} --out {out} --resume`")
         raise
@@ -168,15 +167,16 @@ def cmd_report(args):
 
 def _interrupted(args, out: Path) -> str:
     """What an interrupted ``run`` kept, and the command that continues it."""
-    from ..fleet import checkpoint
-    kept = checkpoint.committed_checkpoints(out) if out.is_dir() else []
+    from ..fleet.rundir import RunDir
+    run_dir = RunDir(out)
+    kept = run_dir.checkpoints()
     if not kept:
         again = "the run it was to replace is unchanged; " if args.force and out.is_dir() else ""
         return (f"fleetwear run: interrupted before the first checkpoint: nothing could be kept; "
                 f"{again}start again with the same command")
-    info = checkpoint.read_run_info(out) or {}
+    info = run_dir.info() or {}
     n_shards = -(-int(info.get("wheels", 1)) // int(info.get("shard_wheels", 1) or 1))
-    steps = checkpoint.committed_steps(out, n_shards)
+    steps = run_dir.committed_steps(n_shards)
     total = info.get("steps", "?")
     return (f"fleetwear run: interrupted; {len(kept)} of {n_shards} shard(s) have a checkpoint, "
             f"all shards have {steps} of {total} steps committed, in {out}; continue with:\n"

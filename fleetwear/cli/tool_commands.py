@@ -1,17 +1,10 @@
 """The tool subcommands: ``presets``, ``calibrate``, ``demo`` and ``bench``."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-from .. import taichi_runtime, api
-from ..errors import UserInputError
-from ..io.paths import check_writable
-
-MAX_STARTS = 1000
-"""Most least-squares starts of ``calibrate``."""
-
-MAX_SEED = 2**32 - 1
-"""Largest ``calibrate --seed`` (the starts are drawn by NumPy from a 32-bit seed)."""
+from .. import api
 from .command import Command, add_preset
 from .output import emit, real_stdout
 
@@ -42,36 +35,18 @@ def _args_calibrate(p):
 
 
 def cmd_calibrate(args):
-    from ..calibration import calibrate, load_targets
-    from ..presets import load_preset
-    start = load_preset(args.preset)
-    targets = load_targets(args.targets)
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise UserInputError("--out", str(out), "a file in an existing directory")
-    check_writable(out, "--out", suffix=".toml")       # before minutes of fitting
-    if not 1 <= args.starts <= MAX_STARTS:
-        raise UserInputError("--starts", args.starts, f"an integer in 1..{MAX_STARTS}")
-    if not 0 <= args.seed <= MAX_SEED:
-        raise UserInputError("--seed", args.seed, f"an integer in 0..{MAX_SEED}")
-    res = calibrate(start, targets, args.name or out.stem, starts=args.starts, seed=args.seed,
-                    progress=not args.no_progress)
-    res.params.save(out)
-    rows = [{"target": r.label, "achieved": r.achieved, "residual": r.residual, "met": r.met,
-             "detail": r.detail} for r in res.reports]
-    fitted = {n: getattr(res.params, n) for n in targets.free}
-    obj = {"out": str(out), "fitted": fitted, "bounds": targets.free, "targets": rows,
-           "all_met": res.all_met, "cost": res.cost}
-    lines = [f"wrote {out} (preset {res.params.name!r}); fitted parameters:"]
-    lines += [f"  {n} = {v:.6g}   bounds {targets.free[n]}" for n, v in fitted.items()]
+    obj = api.calibrate(args.preset, args.targets, args.out, name=args.name, starts=args.starts, seed=args.seed,
+                        progress=not args.no_progress)
+    lines = [f"wrote {obj['out']} (preset {obj['preset']!r}); fitted parameters:"]
+    lines += [f"  {n} = {v:.6g}   bounds {obj['bounds'][n]}" for n, v in obj["fitted"].items()]
     lines.append("targets:")
-    for r in rows:
+    for r in obj["targets"]:
         res_s = "n/a" if r["residual"] is None else f"{r['residual']:+.3g}"
         lines.append(f"  [{'ok' if r['met'] else 'MISSED'}] {r['target']}: residual {res_s}; {r['detail']}")
-    if not res.all_met:
+    if not obj["all_met"]:
         lines.append("not every target can be met within the bounds: see MISSED above")
     emit(obj, args.json, "\n".join(lines))
-    return 0 if res.all_met else 1
+    return 0 if obj["all_met"] else 1
 
 
 def _args_demo(p):
@@ -87,62 +62,51 @@ def _args_demo(p):
 
 def cmd_demo(args):
     """The default studies: stability figure, the paper's figures, the default fleet run."""
-    from ..analysis import paper
-    from ..data import demo_config_path
-    from ..physics import stability
-    from ..plots.stability import plot_critical_curves
-    from ..presets import load_preset
-    params = load_preset(args.preset)
-    cfg = None
-    if not args.no_fleet:  # the shipped config with --wheels/--horizon-km, checked before any work
-        cfg = api.load_config(demo_config_path(), wheels=args.wheels, horizon_km=args.horizon_km)
-    out = check_writable(args.out, "--out", directory=True)
-    if cfg is not None and (out / cfg.name).exists():     # the fleet run replaces an earlier demo run there
-        from ..fleet.outdir import why_not_replaceable
-        why = why_not_replaceable(out / cfg.name)
-        if why is not None:
-            raise UserInputError("--out", str(out / cfg.name), "a folder that holds only an earlier demo run "
-                                 f"(move your files out of it, or give another --out); refusing this one: {why}")
-    show = not args.no_progress
-    stages = ["stability figure"] + ["paper figures"] * (not args.no_paper) + ["fleet run"] * (cfg is not None)
-    if show and len(stages) > 1 and not taichi_runtime.is_initialised():
-        # Taichi's banner now, not across the bars; with the threads the first stage would take
-        taichi_runtime.init(None if not args.no_paper else cfg.run.threads)
-    with paper.progress_bar(len(stages), "demo", "stage", show) as bar:
-        bar.set_postfix_str(stages[0], refresh=True)
-        (out / "stability").mkdir(parents=True, exist_ok=True)
-        path = plot_critical_curves(params, out / "stability" / "critical_curves.png")
-        pts = stability.hopf_points(params, "beta", load_n=params.wheel_load_n_default)
-        bar.update()
-        found = {}
-        if not args.no_paper:
-            bar.set_postfix_str("paper figures", refresh=True)
-            found = paper.reproduce(params, out / "paper", progress=show)
-            bar.update()
-        obj = {"figures": [str(path)], "hopf_beta": [p["value"] for p in pts], "paper": list(found)}
-        lines = [f"wrote {path}; Hopf points in β: " + ", ".join(f"{p['value']:.4f}" for p in pts)]
-        if found:
-            lines.append(f"wrote the paper's figures into {out / 'paper'}")
-        if cfg is not None:
-            bar.set_postfix_str("fleet run", refresh=True)
-            s = api.run(cfg, out / cfg.name, progress=show, force=True).summary
-            bar.update()
-            obj["fleet"] = {"out": str(out / cfg.name), "field_check_ok": s.field_check_ok,
-                            "wall_time_s": s.wall_time_s}
-            lines.append(f"wrote the fleet run {out / cfg.name} in {s.wall_time_s:.0f} s "
-                         f"(field check {'ok' if s.field_check_ok else 'NOT ok'})")
+    obj = api.demo(args.out, args.preset, fleet=not args.no_fleet, paper=not args.no_paper, wheels=args.wheels,
+                   horizon_km=args.horizon_km, progress=not args.no_progress)
+    lines = [f"wrote {obj['figures'][0]}; Hopf points in β: " + ", ".join(f"{b:.4f}" for b in obj["hopf_beta"])]
+    if obj["paper"]:
+        lines.append(f"wrote the paper's figures into {Path(args.out) / 'paper'}")
+    if "fleet" in obj:
+        f = obj["fleet"]
+        lines.append(f"wrote the fleet run {f['out']} in {f['wall_time_s']:.0f} s "
+                     f"(field check {'ok' if f['field_check_ok'] else 'NOT ok'})")
     emit(obj, args.json, "\n".join(lines))
 
 
 def _args_bench(p):
-    p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    from ..presets import DEFAULT_PRESET
+    p.add_argument("--sizes", type=int, nargs="+", default=[1024, 4096, 16384], help="fleet sizes [wheels]")
+    p.add_argument("--window", type=float, default=0.02, help="simulated window per timed run [s]")
+    p.add_argument("--threads", type=int, default=None, help="Taichi CPU threads (default $FLEETWEAR_THREADS or all)")
+    p.add_argument("--preset", default=DEFAULT_PRESET,
+                   help=f"parameter preset: a name or a .toml file (default {DEFAULT_PRESET})")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs per engine and size (the best counts)")
+    p.add_argument("--wear-slots", type=int, default=None,
+                   help="revolution slots of the wear section (default: the wear model's, 2; 0: none)")
+    p.add_argument("--no-per-core", action="store_true", help="skip the per-core child process (1 thread)")
+    p.add_argument("--no-fleet", action="store_true", help="skip the fleet run in a fresh process")
+    p.add_argument("--quick", action="store_true", help="small sizes and windows, for a smoke test")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (cases done) or lines on stderr")
 
 
 def cmd_bench(args):
+    """Print the benchmark's one JSON object on stdout (progress on stderr)."""
+    import json
+    from dataclasses import replace
+
     from .. import bench
-    argv = ["--quick"] * args.quick + ["--quiet"] * args.no_progress
-    return bench.main(argv, stdout=real_stdout())
+    plan = bench.BenchmarkPlan(sizes=tuple(args.sizes), duration_s=args.window, threads=args.threads,
+                               preset=args.preset, repeats=args.repeats, numpy_repeats=args.repeats,
+                               wear_slots=args.wear_slots, per_core=not args.no_per_core)
+    if args.quick:
+        plan = replace(plan, **bench.QUICK)
+    if args.no_fleet:
+        plan = replace(plan, fleet_wheels=0)
+    log = None if args.no_progress else (lambda *a: print(*a, file=sys.stderr, flush=True))
+    result = bench.run_benchmark_quietly(plan, log=log, progress=not args.no_progress)
+    print(json.dumps(result), file=real_stdout(), flush=True)
+    return 0
 
 
 COMMANDS = (

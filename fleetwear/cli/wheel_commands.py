@@ -2,13 +2,11 @@
 analysis function), its ``to_dict()`` out (``--json``) or a few lines for people."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
 from .. import api
-from ..errors import UserInputError, require_nonnegative, require_positive
-from ..io.paths import check_replaceable, check_writable
+from ..errors import UserInputError
 from .command import (Command, add_growth_model, add_operating, add_preset, add_wear_law, add_wheel,
                       options_record, wheel_kwargs)
 from .output import emit
@@ -89,9 +87,9 @@ def _args_evolve(p):
 def cmd_evolve(args):
     r = api.evolve(args.preset, args.speed_kmh, **wheel_kwargs(args), distance_km=args.distance_km,
                    step_km=args.step_km, growth_model=args.growth_model, wear_law=args.wear_law,
-                   revolutions=args.revolutions, spinup_s=args.spinup_s, kick_m=args.kick_m,
-                   theta0_deg=args.theta0_deg, roughness_um=args.roughness_um, seed=args.seed,
-                   feedback=not args.no_feedback)
+                   numerics={"revolutions": args.revolutions, "spinup_s": args.spinup_s, "kick_m": args.kick_m,
+                             "theta0_deg": args.theta0_deg},
+                   roughness_um=args.roughness_um, seed=args.seed, feedback=not args.no_feedback)
     text = "\n".join([f"{r.preset} ({r.growth_model}, wear law {r.wear_law}) at {r.speed_kmh:g} km/h:"]
                      + [f"  {h['distance_km']:9,.0f} km: "
                         + ("uniform,  " if h["uniform"] else f"order {h['dominant_order']:2d}, ")
@@ -140,25 +138,6 @@ def cmd_validate(args):
     return 0 if r.all_ok else 1
 
 
-MAX_POINTS = 2001
-"""Most points of a bifurcation sweep (each one a simulated window, up and down)."""
-
-MAX_WINDOW_S = 60.0
-"""Longest simulated time per bifurcation point [s]."""
-
-MAX_GRID_POINTS = 2000
-"""Most (speed, diameter) cells of a growth map."""
-
-
-def _check_out(path_str, option, suffix, force: bool = False):
-    path = Path(path_str)
-    if path.suffix.lower() != suffix:
-        raise UserInputError(option, path_str, f"a {suffix} file name")
-    if not path.parent.exists():
-        raise UserInputError(option, path_str, "a file in an existing directory")
-    return check_replaceable(check_writable(path, option), option, force)
-
-
 def _args_bifurcation(p):
     add_preset(p)
     p.add_argument("--force", action="store_true", help="replace files at --out/--plot that fleetwear did not write")
@@ -176,45 +155,17 @@ def _args_bifurcation(p):
 
 
 def cmd_bifurcation(args):
-    from ..analysis.bifurcation import UNITS, sweep
-    from ..analysis.studies import DEFAULT_BETA, checked_damping, checked_load_n, preset_params
-    from ..io.analysis import write_bifurcation
-    params = preset_params(args.preset)
-    out = _check_out(args.out, "--out", ".parquet", args.force)
-    plot = _check_out(args.plot, "--plot", ".png", args.force) if args.plot else None
-    lo = require_nonnegative("--from", args.lo)
-    hi = require_positive("--to", args.hi)
-    if hi <= lo:
-        raise UserInputError("--to", hi, f"a value above --from ({lo:g})")
-    if args.vary in ("beta", "load") and lo <= 0:
-        raise UserInputError("--from", lo, "a speed ratio > 0" if args.vary == "beta" else "a load > 0 kN")
-    if args.vary == "damping" and hi >= 1:
-        raise UserInputError("--to", hi, "a damping ratio < 1")
-    if not 3 <= args.points <= MAX_POINTS:
-        raise UserInputError("--points", args.points, f"an integer in 3..{MAX_POINTS}")
-    if args.window_s > MAX_WINDOW_S:
-        raise UserInputError("--window-s", args.window_s, f"at most {MAX_WINDOW_S:g} s per point")
-    beta = DEFAULT_BETA if args.beta is None else require_positive("--beta", args.beta)
-    res = sweep(params, args.vary, np.linspace(lo, hi, args.points), beta=beta,
-                load_n=checked_load_n(params, args.load_kn), damping_ratio=checked_damping(params, args.damping_ratio),
-                window_s=require_positive("--window-s", args.window_s))
-    write_bifurcation(out, res, params, options_record(args))
-    if plot:
-        from ..plots.dynamics import plot_bifurcation
-        plot_bifurcation(res, plot)
-    unit = UNITS[args.vary][0]
-    obj = {"preset": params.name, "vary": args.vary, "unit": unit, "fixed": res.fixed,
-           "out": str(out), "plot": str(plot) if plot else None, "hopf_points": res.hopf,
-           "linear_hopf": res.linear_hopf,
-           "max_amplitude_m": float(max(res.amplitude_m["up"].max(), res.amplitude_m["down"].max()))}
-    lines = [f"wrote {out}" + (f" and {plot}" if plot else "")]
-    for h in res.hopf:
+    r = api.bifurcation(args.preset, args.vary, args.lo, args.hi, args.points, beta=args.beta,
+                        load_kn=args.load_kn, damping_ratio=args.damping_ratio, window_s=args.window_s,
+                        out=args.out, plot=args.plot, force=args.force)
+    lines = [f"wrote {r.out}" + (f" and {r.plot}" if r.plot else "")]
+    for h in r.hopf_points:
         lin = "" if h["linear_value"] is None else f" (linear analysis: {h['linear_value']:.4g})"
-        lines.append(f"  Hopf point {h['value']:.4g} {unit}{lin}: {h['kind']}"
+        lines.append(f"  Hopf point {h['value']:.4g} {r.unit}{lin}: {h['kind']}"
                      + (", hysteresis" if h["hysteresis"] else ""))
-    if not res.hopf:
+    if not r.hopf_points:
         lines.append("  no Hopf point in the swept range")
-    emit(obj, args.json, "\n".join(lines))
+    emit(r, args.json, "\n".join(lines))
 
 
 def _grid(spec: str, option: str) -> np.ndarray:
@@ -247,50 +198,21 @@ def _args_growth_map(p):
 
 
 def cmd_growth_map(args):
-    from ..analysis.growth_map import fastest_orders, growth_maps
-    from ..analysis.studies import checked_damping, checked_load_n, preset_params
-    from ..io.analysis import write_growth_map
-    from ..io.field import DIAMETER_RANGE_MM
-    from ..plots.growth import plot_growth_map
-    params = preset_params(args.preset, args.wear_law)
-    speeds = _grid(args.speeds_kmh, "--speeds-kmh")
-    diameters = _grid(args.diameters_mm, "--diameters-mm")
-    lo, hi = DIAMETER_RANGE_MM
-    if speeds.size == 0 or np.any(speeds <= 0):
-        raise UserInputError("--speeds-kmh", args.speeds_kmh, "speeds > 0 km/h")
-    if diameters.size == 0 or np.any((diameters < lo) | (diameters > hi)):
-        raise UserInputError("--diameters-mm", args.diameters_mm, f"diameters in {lo:g}-{hi:g} mm")
-    loads = (np.array([params.wheel_load_n_default]) if args.loads_kn is None else
-             np.array([checked_load_n(params, x, "--loads-kn") for x in _grid(args.loads_kn, "--loads-kn")]))
-    dampings = (np.array([params.damping_ratio_default]) if args.damping_ratios is None else
-                np.array([checked_damping(params, x, "--damping-ratios")
-                          for x in _grid(args.damping_ratios, "--damping-ratios")]))
-    cells = speeds.size * diameters.size * loads.size * dampings.size
-    if loads.size == 0 or dampings.size == 0 or cells > MAX_GRID_POINTS:
-        raise UserInputError("--speeds-kmh", args.speeds_kmh, f"1 to {MAX_GRID_POINTS} cells of "
-                             f"speed x diameter x load x damping (this is {cells})")
-    if not 1 <= args.orders <= 120:
-        raise UserInputError("--orders", args.orders, "an integer in 1..120")
-    probe = require_positive("--probe-um", args.probe_um)
-    out = _check_out(args.out, "--out", ".parquet", args.force)
-    plot = _check_out(args.plot, "--plot", ".png", args.force) if args.plot else None
-    maps = growth_maps(params, speeds, diameters, loads, dampings, method=args.method, n_orders=args.orders,
-                       probe_um=probe)
-    write_growth_map(out, maps, params, options_record(args))
-    if plot:
-        plot_growth_map(maps[0], plot)
-    best = [b for gm in maps for b in fastest_orders(gm)]
-    obj = {"preset": params.name, "method": args.method, "out": str(out), "plot": str(plot) if plot else None,
-           "fastest": best}
+    r = api.growth_map(args.preset, _grid(args.speeds_kmh, "--speeds-kmh"), _grid(args.diameters_mm, "--diameters-mm"),
+                       loads_kn=None if args.loads_kn is None else _grid(args.loads_kn, "--loads-kn"),
+                       damping_ratios=None if args.damping_ratios is None else _grid(args.damping_ratios,
+                                                                                     "--damping-ratios"),
+                       orders=args.orders, probe_um=args.probe_um, method=args.method, wear_law=args.wear_law,
+                       out=args.out, plot=args.plot, force=args.force)
 
     def line(b):
         where = f"  {b['speed_kmh']:5.0f} km/h, {b['diameter_mm']:.0f} mm, {b['load_kn']:g} kN, ξ {b['damping_ratio']:.4g}: "
         if b["fastest_order"] is None:
             return where + "self-excited, but no limit cycle found by the harmonic balance"
         return where + f"order {b['fastest_order']} grows fastest, {b['growth_per_10000km']:+.2f} per 10,000 km"
-    emit(obj, args.json, f"wrote {out}" + (f" and {plot}" if plot else "")
-         + (f" (the plot: the first of {len(maps)} maps)" if plot and len(maps) > 1 else "") + "\n"
-         + "\n".join(line(b) for b in best))
+    emit(r, args.json, f"wrote {r.out}" + (f" and {r.plot}" if r.plot else "")
+         + (f" (the plot: the first of {r.maps} maps)" if r.plot and r.maps > 1 else "") + "\n"
+         + "\n".join(line(b) for b in r.fastest))
 
 
 def _args_paper(p):
@@ -308,25 +230,11 @@ def _args_paper(p):
 
 
 def cmd_paper(args):
-    from ..analysis import paper
-    from ..analysis.studies import preset_params
-    params = preset_params(args.preset, args.wear_law)
-    only = None
-    if args.only:
-        only = [s.strip() for s in args.only.split(",") if s.strip()]
-        bad = [s for s in only if s not in paper.FIGURES]
-        if bad:
-            raise UserInputError("--only", bad[0], f"one of {', '.join(paper.FIGURES)}")
-    if args.aligned_revolutions < 2:
-        raise UserInputError("--aligned-revolutions", args.aligned_revolutions, "a whole number >= 2")
-    wear_options = {"revolutions": require_positive("--revolutions", args.revolutions),
-                    "step_km": require_positive("--step-km", args.step_km),
-                    "distance_km": require_positive("--distance-km", args.distance_km),
-                    "growth_model": args.growth_model, "aligned_revolutions": args.aligned_revolutions}
-    check_writable(args.out, "--out", directory=True)
-    found = paper.reproduce(params, args.out, only, wear_options=wear_options, progress=not args.no_progress)
-    emit({"preset": params.name, "out": args.out, "figures": found}, args.json,
-         f"wrote {', '.join(found)} into {args.out}")
+    only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
+    r = api.paper(args.preset, args.out, only, revolutions=args.revolutions, step_km=args.step_km,
+                  distance_km=args.distance_km, growth_model=args.growth_model, wear_law=args.wear_law,
+                  aligned_revolutions=args.aligned_revolutions, progress=not args.no_progress)
+    emit(r, args.json, f"wrote {', '.join(r.figures)} into {r.out}")
 
 
 COMMANDS = (

@@ -40,7 +40,7 @@ def _page(title: str, parts: list[str]) -> str:
 
 
 def optimisation_summary(opt: Optimisation, config) -> dict:
-    """The JSON-ready summary of a search (what ``optimise.json`` and ``--json`` hold)."""
+    """The JSON-ready summary of a search (what ``optimise.json`` and the CLI's JSON hold)."""
     t = opt.trials
     best_row = None if opt.best is None else t.loc[t[t["feasible"]]["cost"].idxmin()]
     return {"config": config.name, "space": opt.space.source, "method": opt.method, "trials": len(t),
@@ -54,7 +54,7 @@ def optimisation_summary(opt: Optimisation, config) -> dict:
 
 
 def sensitivity_summary(sens: Sensitivity, config, space) -> dict:
-    """The JSON-ready summary of a sensitivity study (``sensitivity.json``, ``--json``)."""
+    """The JSON-ready summary of a sensitivity study (``sensitivity.json``, the CLI's JSON)."""
     return {"config": config.name, "space": space.source, "runs": len(sens.samples),
             "samples": space.samples, "indices": sens.indices.to_dict(orient="records"), "notes": sens.notes}
 

@@ -1,35 +1,9 @@
-"""The search space of ``fleetwear optimise`` and ``fleetwear sensitivity`` (a TOML file,
-``docs/optimise.md``), checked at load time, and the config a point of it gives.
+"""The search space of ``fleetwear optimise`` and ``fleetwear sensitivity`` (a TOML file),
+checked at load time, and the config a point of it gives.
 
-A space file::
-
-    [parameters]                       # config key paths, each with its bounds
-    "maintenance.interval_km" = {low = 100000.0, high = 400000.0}
-    "maintenance.threshold_db" = {low = 0.0, high = 20.0}
-    "fleet.damping_ratio.value" = {low = 0.05, high = 0.12}        # inside a distribution spec
-    "physics.parameters.hertz_stiffness_n_per_m" = {low = 1e9, high = 2e9}  # a preset parameter
-
-    [cost]                             # optimise: what one event or mm costs (any currency)
-    per_reprofiling = 1500.0
-    per_replacement = 25000.0
-    per_mm_diameter = 300.0
-
-    [constraints]                      # optimise: a trial that breaks one is infeasible
-    p95_level_db_max = 12.0
-    min_diameter_mm = 832.0
-
-    [search]                           # optimise: trials, seed and method
-    trials = 30
-    seed = 0
-
-    [sobol]                            # sensitivity: Saltelli base samples, bootstrap
-    samples = 16
-    seed = 0
-    resamples = 200
-
-A parameter's key path names a value of the resolved config
-(:meth:`~fleetwear.fleet.FleetConfig.to_toml_dict`): a section key, a key inside a
-distribution spec (``fleet.load_n.mean``) or a preset parameter (``physics.parameters.X``).
+:func:`load_space` reads and checks a space file; a parameter's key path names a value of the
+resolved config (:meth:`~fleetwear.fleet.FleetConfig.to_toml_dict`). The file's sections and
+an example: ``docs/optimise.md``, *The space file*.
 """
 from __future__ import annotations
 

@@ -1,18 +1,15 @@
-"""Accuracy studies of the scheme: ``python -m fleetwear.engine.accuracy [--radau]``.
+"""Accuracy studies of the scheme (its command line is ``studies/accuracy.py``).
 
 * :func:`convergence_study` – error of the end state on a halving sequence of steps against a
   fine solution (the observed order is log2 of successive error ratios);
 * :func:`radau_agreement` – limit-cycle amplitude and frequency of the Taichi engine against
-  :class:`~fleetwear.engine.scipy_reference.RadauReference`.
+  :class:`~fleetwear.engine.scipy_reference.RadauReference`;
+* :func:`study` – the first on the cases of ``docs/numerics.md`` §3 and, with ``radau``, the
+  second on those of §5.
 
 The numbers quoted in ``docs/numerics.md`` come from this module.
 """
 from __future__ import annotations
-
-import argparse
-import contextlib
-import json
-import sys
 
 import numpy as np
 
@@ -76,31 +73,19 @@ def _jsonable(d):
     return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.engine.accuracy", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--radau", action="store_true", help="also compare with Radau (about a minute)")
-    ap.add_argument("--backend", choices=("taichi", "numpy"), default="taichi")
-    args = ap.parse_args(argv)
-    with contextlib.redirect_stdout(sys.stderr):  # Taichi's banners
-        out = _study(args)
-    print(json.dumps(out, indent=1))
-    return 0
-
-
-def _study(args):
+def study(radau: bool = False, backend: str = "taichi") -> dict:
+    """The numbers of ``docs/numerics.md`` §3 and §5, JSON-ready: :func:`convergence_study` on
+    both presets (seconds) and, with ``radau``, :func:`radau_agreement` inside and outside the
+    calibrated preset's self-excited band and on the literal preset (about 40 s more)."""
     out = {}
     cal = load_preset("dong-cao-2022-calibrated")
     lit = load_preset("dong-cao-2022")
-    out["convergence_calibrated"] = _jsonable(convergence_study(cal, [100.0, 180.0, 288.0], backend=args.backend))
-    out["convergence_literal"] = _jsonable(convergence_study(lit, [100.0, 300.0], backend=args.backend))
-    if args.radau:
-        out["radau_calibrated_inside"] = _jsonable(radau_agreement(cal, [180.0, 288.0], 0.06, backend=args.backend))
+    out["convergence_calibrated"] = _jsonable(convergence_study(cal, [100.0, 180.0, 288.0], backend=backend))
+    out["convergence_literal"] = _jsonable(convergence_study(lit, [100.0, 300.0], backend=backend))
+    if radau:
+        out["radau_calibrated_inside"] = _jsonable(radau_agreement(cal, [180.0, 288.0], 0.06, backend=backend))
         out["radau_calibrated_outside"] = _jsonable(radau_agreement(cal, [27.0, 342.0], 0.04, perturbation_m=1e-8,
-                                                                    backend=args.backend))
+                                                                    backend=backend))
         out["radau_literal"] = _jsonable(radau_agreement(lit, [100.0, 300.0], 0.04, perturbation_m=1e-8,
-                                                         backend=args.backend))
+                                                         backend=backend))
     return out
-
-
-if __name__ == "__main__":
-    sys.exit(main())

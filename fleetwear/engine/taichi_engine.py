@@ -23,6 +23,7 @@ See ``docs/numerics.md`` (scheme) and ``docs/performance.md`` (what each optimis
 """
 
 import math
+import warnings
 
 import numpy as np
 import taichi as ti  # kernels are defined at import but compiled on first call, after taichi_runtime.init()
@@ -32,7 +33,7 @@ from .base import DEFAULT_DT_S, EngineBase
 from .scheme import TWO_PI, taper_phasor
 from .taichi_kernels import (COEFFICIENTS, COUNTS, PARAM_ROWS, REC_BITS, KernelSwitches, Lane,
                              advance_kernel, revolution_slot)
-from .taichi_math import math_kernel, rhs_kernel, stribeck_f64
+from .taichi_math import math_kernel, rhs_kernel
 
 NOT_INITIALISED = ("Taichi is not initialised in this process: call fleetwear.init(threads=...) first "
                    "(the engine never initialises it itself)")
@@ -221,10 +222,19 @@ def math_check(x, lower_degree=False):
     return (out[2], out[3]) if lower_degree else (out[0], out[1])
 
 
-def default_engine(params, **kw) -> TaichiEngine:
-    """The explicit entry-point helper: initialise Taichi (:func:`fleetwear.taichi_runtime.init`, a
-    no-op when the process already runs it, so a caller's earlier ``fleetwear.init(threads=...)``
-    wins), then return ``TaichiEngine(params, **kw)``. For the analyses and tools that build
-    their own engine when none is given; the engine class itself never initialises Taichi."""
-    taichi_runtime.init()
-    return TaichiEngine(params, **kw)
+def default_engine(params, threads: int | None = None, dt_s: float | None = None, **kw) -> TaichiEngine:
+    """The one place an entry point sets up Taichi and its engine: initialise Taichi
+    (:func:`fleetwear.taichi_runtime.init`) with ``threads`` unless it already runs, then return
+    ``TaichiEngine(params, dt_s, **kw)`` (None: the default step).
+
+    When Taichi already runs with other threads, ``threads`` is ignored with a
+    ``RuntimeWarning`` (results do not depend on it), so a caller's earlier
+    ``fleetwear.init(threads=...)`` wins. The engine class itself never initialises Taichi.
+    """
+    if threads is not None and taichi_runtime.is_initialised() and taichi_runtime.active_threads() != threads:
+        warnings.warn(f"Taichi already runs with {taichi_runtime.active_threads()} threads in this "
+                      f"process; threads = {threads} is ignored (results do not depend on it)",
+                      RuntimeWarning, stacklevel=3)
+    else:
+        taichi_runtime.init(threads)
+    return TaichiEngine(params, dt_s=DEFAULT_DT_S if dt_s is None else dt_s, **kw)

@@ -121,7 +121,7 @@ def check_committed_files(run_dir, info: dict) -> None:
     recorded = info.get("files") if isinstance(info, dict) else None
     if not isinstance(recorded, dict):
         return
-    again = "a damaged run directory; run it again with `fleetwear run CONFIG --out DIR --force`"
+    again = "a damaged run directory; run it again with `force`"
     _check_record(run_dir, recorded, committed_files(run_dir), "the run", "file", again)
 
 
@@ -191,11 +191,10 @@ def check_committed_parts(run_dir, shard: int, state: ShardState, now: dict) -> 
     """The parts a resumed shard reads (``now``, {relative path: bytes}) are those its
     checkpoint recorded: none missing, none of another size, none it did not commit. Else a
     one-line :class:`UserInputError` naming the file (one checkpoint per shard is kept, so
-    the run cannot go back further: it is run again with ``--force``)."""
+    the run cannot go back further: it is run again with ``force``)."""
     if state.parts is None:
         return
-    again = ("resume cannot rebuild the rows before it; run again with `fleetwear run CONFIG "
-             "--out DIR --force`")
+    again = "resume cannot rebuild the rows before it; run again with `force`"
     _check_record(run_dir, state.parts, now, f"shard {shard}", "part", again)
 
 

@@ -1,27 +1,10 @@
 """Fleet configuration: a TOML file, checked completely when it is loaded.
 
-:func:`load_config` reads a fleet file (see ``docs/config.md`` for every key) and returns
-an immutable :class:`FleetConfig`. Units are in the key and field names (``_mm``, ``_n``,
-``_km``, ``_kmh``, ``_db``, ``_um``). Every problem raises :class:`UserInputError` whose
-``where`` is the full key path, e.g. ``operation.routes.beijing-shanghai.shares``::
-
-    operation.routes.beijing-shanghai.shares: got [0.8, 0.15], expected shares that sum
-    to 1 (they sum to 0.95; tolerance 1e-06)
-
-Defaults that no checked source supports are listed, with the reason, in
-:data:`ASSUMED_DEFAULTS`; :attr:`FleetConfig.assumed_defaults_used` says which of them a
-given file relies on.
-
-This module gathers the public names of the modules the config is made of:
-
-* :mod:`fleetwear.fleet.schema` - the dataclasses (:class:`FleetConfig` and its sections),
-  :meth:`FleetConfig.with_overrides`, :meth:`FleetConfig.to_toml_dict`;
-* :mod:`fleetwear.fleet.defaults` - the table of defaults :data:`DEFAULTS` (from which
-  :data:`ASSUMED_DEFAULTS` is derived) and the constants;
-* :mod:`fleetwear.fleet.loader` - :func:`load_config`, :func:`parse_config`,
-  :func:`config_from_dict` and the section parsers;
-* :mod:`fleetwear.fleet.distributions` - :class:`Distribution`, :func:`parse_distribution`;
-* :mod:`fleetwear.fleet.checks` - the one-line value checks.
+:func:`load_config` reads a fleet file and returns an immutable :class:`FleetConfig`; every
+problem raises :class:`~fleetwear.errors.UserInputError` naming the full key path, and
+:data:`ASSUMED_DEFAULTS` lists the unsourced defaults. This module gathers the public names of
+``fleet.schema``, ``defaults``, ``loader``, ``distributions`` and ``checks``. Every key, the
+errors and those modules: ``docs/config.md``.
 """
 from ..physics.wheel import DIAMETER_RANGE_MM
 from .defaults import (ASSUMED_DEFAULTS, DEFAULT_CARS_PER_TRAINSET, DEFAULT_CHECKPOINT_EVERY,

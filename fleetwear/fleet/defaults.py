@@ -38,13 +38,13 @@ DEFAULT_CHECKPOINT_EVERY = 10
 """``run.checkpoint_every`` when not given: a checkpoint every 10 mileage steps."""
 
 MAX_SEED = 2**63 - 1
-"""Largest ``run.seed`` / ``--seed`` (the streams key on 64-bit integers)."""
+"""Largest ``run.seed`` / ``seed`` (the streams key on 64-bit integers)."""
 
 MAX_WHEELS = 10_000_000
-"""Largest fleet (``fleet.wheels``, ``--wheels``): beyond any operator's fleet."""
+"""Largest fleet (``fleet.wheels``, ``wheels``): beyond any operator's fleet."""
 
 MAX_HORIZON_KM = 1e8
-"""Largest ``run.horizon_km`` / ``--horizon-km`` [km]: 100 million km, 20 wheel lives and more."""
+"""Largest ``run.horizon_km`` / ``horizon_km`` [km]: 100 million km, 20 wheel lives and more."""
 
 MAX_WINDOW_REVOLUTIONS = 1000
 """Largest ``run.window_revolutions``: a window's force history grows with it."""

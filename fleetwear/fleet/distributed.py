@@ -1,4 +1,4 @@
-"""Run the shards of a fleet as Dask tasks (``fleetwear run --workers N | --scheduler ADDR``).
+"""Run the shards of a fleet as Dask tasks (``fleetwear run`` with ``workers`` or ``scheduler``).
 
 Each shard (:mod:`fleetwear.fleet.shards`) is one task, :func:`_shard_task`: it imports
 fleetwear in the worker process, initialises Taichi there once (the first task of the
@@ -13,7 +13,7 @@ worker by the scheduler, up to ``distributed.scheduler.allowed-failures`` times
 (:data:`ALLOWED_FAILURES` on a cluster we start); the shard then continues from its last
 checkpoint, so the output is the same as without the fault. When the scheduler gives up
 (``KilledWorker``) or a task raises, the run stops with :class:`ShardFailed`, and the run
-directory stays resumable (``--resume``).
+directory stays resumable (``resume``).
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ ALLOWED_FAILURES = 3
 """Worker deaths a shard's task survives on a cluster started by :func:`connect`."""
 
 CONNECT_TIMEOUT_S = 5
-"""How long :func:`connect` tries to reach ``--scheduler`` [s]."""
+"""How long :func:`connect` tries to reach ``scheduler`` [s]."""
 
 _TASK_LOCK = threading.Lock()   # one shard at a time per process: Taichi is per process
 
@@ -89,7 +89,7 @@ def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invar
     import sys
 
     from .shards import run_shard
-    # a local worker shares the client's stdout, where `--json` prints its one object: Taichi's
+    # a local worker shares the client's stdout, where the CLI's JSON is printed: Taichi's
     # banners (printed when it is imported and initialised here) go to stderr instead
     with _TASK_LOCK, contextlib.redirect_stdout(sys.stderr):
         return run_shard(config, run_dir, spec, line_method=line_method,
@@ -99,7 +99,7 @@ def _shard_task(config, run_dir: str | None, spec, line_method: str, check_invar
 def run_shards(client, config, run_dir, layout, *, line_method: str, check_invariants: bool = False,
                progress: bool = True, initial=None) -> list[dict]:
     """Run every shard of ``layout`` as a task on ``client``'s cluster; returns their result
-    dicts in shard order. Shards already complete return at once (``--resume``)."""
+    dicts in shard order. Shards already complete return at once (``resume``)."""
     import sys
 
     from distributed import KilledWorker, as_completed

@@ -1,5 +1,5 @@
 """The maintenance policy: which wheels are reprofiled or replaced after a step
-(:func:`plan_maintenance`; the rules are in :mod:`fleetwear.fleet.simulate`)."""
+(:func:`plan_maintenance`; the rules: ``docs/config.md``, [maintenance])."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,7 +26,7 @@ class MaintenancePlan:
 def plan_maintenance(config: FleetConfig, diameter_m, deviation_m, order_levels_db,
                      km_since_reprofile) -> MaintenancePlan:
     """Decide reprofilings and replacements after a step (pure; see
-    :mod:`fleetwear.fleet.simulate` for the rules).
+    ``docs/config.md`` for the rules).
 
     Parameters
     ----------

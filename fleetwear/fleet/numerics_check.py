@@ -1,20 +1,17 @@
 """Fleet statistics against immaterial numerics: does a dt 1e-4 shorter, a 5,000 km step or a
 doubled probe move the summary's statistics by more than their own Monte Carlo 95 % interval?
 
-``python -m fleetwear.fleet.numerics_check [CONFIG] [--wheels N] [--horizon-km KM]`` runs the
-fleet in memory once with the defaults and once per variant of :func:`variants` and prints one
-JSON object: per statistic the defaults' value and 95 % interval
+:func:`check` runs the fleet of a config in memory once with the defaults and once per variant
+of :func:`variants` and returns, per statistic, the defaults' value and 95 % interval
 (:func:`fleetwear.fleet.metrics.summary_intervals`), and per variant its value and whether it
 lies inside; per diameter band the modal order and whether it is one of the defaults' modal
-orders. ``docs/wear.md`` §5 quotes it; ``tests/test_slow_studies.py`` runs it on a small fleet.
+orders. ``docs/wear.md`` §5 quotes it (64 wheels, 100,000 km); ``tests/test_slow_studies.py``
+runs it on a small fleet. Its command line, one JSON object on stdout, is
+``studies/numerics_check.py``.
 """
 from __future__ import annotations
 
-import argparse
-import contextlib
 import dataclasses
-import json
-import sys
 import warnings
 
 import numpy as np
@@ -72,22 +69,3 @@ def check(config) -> dict:
                                  "modal_inside": modal_ok,
                                  "all_inside": all(inside.values()) and all(modal_ok.values())}
     return out
-
-
-def main(argv=None) -> int:
-    from ..data import demo_config_path
-    from .loader import load_config
-    ap = argparse.ArgumentParser(prog="python -m fleetwear.fleet.numerics_check", description=__doc__.split("\n\n")[0])
-    ap.add_argument("config", nargs="?", default=str(demo_config_path()))
-    ap.add_argument("--wheels", type=int, default=64)
-    ap.add_argument("--horizon-km", type=float, default=100_000.0)
-    args = ap.parse_args(argv)
-    cfg = load_config(args.config).with_overrides(wheels=args.wheels, horizon_km=args.horizon_km)
-    with contextlib.redirect_stdout(sys.stderr):     # Taichi's banner must not enter the JSON
-        res = check(cfg)
-    print(json.dumps(res, indent=1, default=float))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

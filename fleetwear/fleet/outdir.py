@@ -1,4 +1,4 @@
-"""The run directory of a fleet run: checking ``--out`` / ``--resume`` before any work,
+"""The run directory of a fleet run: checking ``out`` / ``resume`` before any work,
 creating it, and removing what a failed run wrote (:func:`fleetwear.fleet.simulate.run_fleet`)."""
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ RUN_ENTRIES = frozenset(RUN_FILES) | {checkpoint.CHECKPOINT_DIR}
 """Everything a run may leave in its directory (besides its hidden ``.*.tmp`` files)."""
 
 SET_ASIDE_INFIX = ".replaced-"
-"""``--force`` renames the run it replaces to ``.<name>.replaced-<token>`` beside it until
+"""``force`` renames the run it replaces to ``.<name>.replaced-<token>`` beside it until
 the new run completes (:func:`set_aside`)."""
 
 
@@ -66,7 +66,7 @@ def foreign_entries(path: Path) -> list[str]:
 
 
 def why_not_replaceable(path: Path) -> str | None:
-    """None if ``--force`` may replace ``path`` (an empty directory, or a run directory
+    """None if ``force`` may replace ``path`` (an empty directory, or a run directory
     holding only what a run writes); else why not."""
     if path.is_symlink() or not path.is_dir():
         return "not a directory"
@@ -108,7 +108,7 @@ def check_out_dir(out_dir, force: bool = False) -> Path:
 
 
 def set_aside(out: Path) -> Path:
-    """Rename the run directory ``out`` that ``--force`` replaces to a hidden sibling (the
+    """Rename the run directory ``out`` that ``force`` replaces to a hidden sibling (the
     same file system, so one atomic rename); returns the new path."""
     import uuid
     backup = out.with_name(f".{out.name}{SET_ASIDE_INFIX}{uuid.uuid4().hex[:8]}")
@@ -158,8 +158,8 @@ def with_stored_layout(config: FleetConfig, info: dict) -> FleetConfig:
 
 def with_stored_overrides(config: FleetConfig, out_dir) -> FleetConfig:
     """``config`` with the overrides the run in ``out_dir`` was started with (``run.json``'s
-    ``overrides``) where ``config`` does not set them itself: ``--resume`` needs no repeated
-    ``--wheels`` or ``--horizon-km``."""
+    ``overrides``) where ``config`` does not set them itself: ``resume`` needs no repeated
+    ``wheels`` or ``horizon_km``."""
     out = Path(out_dir)
     try:
         info = checkpoint.read_run_info(out) if out.is_dir() else None

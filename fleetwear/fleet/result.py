@@ -36,7 +36,7 @@ class FleetSummary(Record):
     Every entry of the summary (:data:`fleetwear.fleet.summary.SUMMARY_KEYS` and the rest, each
     described in :mod:`fleetwear.fleet.summary`) is an attribute (``summary.wheels``,
     ``summary.polygon_level_db["p95"]``) and an item (``summary["field_check"]``), read-only;
-    :meth:`to_dict` gives a deep copy, what ``summary.json`` and ``fleetwear run --json`` hold.
+    :meth:`to_dict` gives a deep copy, what ``summary.json`` and ``fleetwear run``'s JSON hold.
     ``field_check_ok`` is the one derived attribute.
     """
 
@@ -170,7 +170,7 @@ class FleetResult:
         return None if t is None else daily_km_by_wheel(t)
 
     def to_dict(self) -> dict:
-        """The summary with where and how the run was made (``fleetwear run --json``)."""
+        """The summary with where and how the run was made (what ``fleetwear run`` prints as JSON)."""
         d = self.summary.to_dict()
         if self.run_dir is not None:
             d["run_dir"] = str(self.run_dir)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.polygon_growth import (ROUGHNESS_MAX_ORDER, initial_roughness, roughness_from_phases,
+from ..growth.profiles import (ROUGHNESS_MAX_ORDER, initial_roughness, roughness_from_phases,
                                        roughness_orders)
 from ..errors import UserInputError
 from ..streams import uniforms
@@ -235,7 +235,7 @@ def draw_residual_profile(amplitude_um, n_bins: int, rng: np.random.Generator,
     """Random residual out-of-round radius deviation left by reprofiling [m].
 
     Orders 1 .. ``max_order`` (at most ``(n_bins - 1) // 2``; by default every order the wear
-    model marches, :data:`fleetwear.analysis.polygon_growth.ROUGHNESS_MAX_ORDER`) with equal amplitudes and
+    model marches, :data:`fleetwear.growth.profiles.ROUGHNESS_MAX_ORDER`) with equal amplitudes and
     independent uniform random phases; scaled so that the **rms** of the deviation is
     ``amplitude_um`` µm exactly (its overall level is ``20 lg(amplitude_um)`` dB re 1 µm,
     and each order has the level ``20 lg(amplitude_um) - 10 lg(n_orders)``).
@@ -279,8 +279,8 @@ def draw_maintenance_residuals(config: FleetConfig, wheel_ids, step: int, n_bins
 def draw_initial_roughness(config: FleetConfig, wheel_ids, n_bins: int) -> np.ndarray:
     """The roughness [m], (n, n_bins), the wheels ``wheel_ids`` start the run with, as if just
     reprofiled: rms from ``maintenance.residual_roughness_um`` keyed on the wheel, phases by
-    :func:`fleetwear.analysis.polygon_growth.initial_roughness` (the same wheel in ``fleetwear
-    evolve --seed`` with that rms starts alike)."""
+    :func:`fleetwear.growth.profiles.initial_roughness` (the same wheel in ``fleetwear
+    evolve`` with a ``seed`` with that rms starts alike)."""
     ids = np.asarray(wheel_ids, dtype=np.int64)
     rms = distribution_ppf(config.maintenance.residual_roughness_um, uniforms(config.run.seed, "initial_rms", ids))
     return initial_roughness(config.run.seed, ids, rms, n_bins)

@@ -211,7 +211,7 @@ class FleetConfig:
         }
 
     def to_dict(self) -> dict:
-        """A JSON-friendly summary of the resolved config (reports, ``--json``)."""
+        """A JSON-friendly summary of the resolved config (reports, the CLI's JSON)."""
         d = dataclasses.asdict(self)
         d.pop("toml_text")
         d["physics"]["parameters"] = self.physics.parameters.to_dict()

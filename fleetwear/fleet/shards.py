@@ -11,13 +11,13 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import UserInputError
 from . import hooks
 from .checkpoint import TABLES
+from .rundir import RunDir
 
 MAX_AUTO_SHARD_WHEELS = 4096
 """Largest shard :func:`shard_size` picks on its own: bounds a task's memory (profiles and
@@ -38,7 +38,7 @@ class ShardSpec:
 
 
 def shard_size(config, client=None) -> int:
-    """Wheels per shard: ``run.shard_wheels`` (``--shard-wheels``) if set, else the fleet
+    """Wheels per shard: ``run.shard_wheels`` (``shard_wheels``) if set, else the fleet
     spread evenly over the cluster's workers (one shard per worker; all wheels in one shard
     without a cluster), at most :data:`MAX_AUTO_SHARD_WHEELS`."""
     if config.run.shard_wheels is not None:
@@ -57,61 +57,22 @@ def shard_layout(n_wheels: int, shard_wheels: int) -> list[ShardSpec]:
     return [ShardSpec(k, lo, min(size, n - lo)) for k, lo in enumerate(range(0, n, size))]
 
 
-def _remove_uncommitted(run_dir: Path, shard: int, next_step: int) -> None:
-    """Delete the parts of ``shard`` from ``next_step`` on (and hidden temporaries): what an
-    interrupted interval may have left; they are written again."""
-    from ..io.layout import part_first_step, shard_dir
-    for name in TABLES:
-        d = shard_dir(run_dir / f"{name}.parquet", shard)
-        if not d.is_dir():
-            continue
-        for p in d.iterdir():
-            if p.name.startswith("."):
-                p.unlink(missing_ok=True)
-            elif p.name.startswith("part-") and p.suffix == ".parquet":
-                try:
-                    first = part_first_step(p)
-                except ValueError:          # not a name the run writes: not ours to delete
-                    continue
-                if first >= next_step:
-                    p.unlink(missing_ok=True)
-
-
-def _committed_parts(run_dir: Path, shard: int, before_step: int) -> dict[str, list[Path]]:
-    """Per table, the part files of ``shard`` that start before ``before_step``, in step order."""
-    from ..io.layout import dataset_files, part_first_step, shard_dir
-    out = {name: [] for name in TABLES}
-    for name in TABLES:
-        d = shard_dir(run_dir / f"{name}.parquet", shard)
-        if d.is_dir():
-            out[name] = [p for p in dataset_files(d.parent) if p.parent == d and part_first_step(p) < before_step]
-    return out
-
-
-def _part_sizes(run_dir: Path, parts: dict[str, list[Path]]) -> dict[str, int]:
-    """{path relative to ``run_dir``: size [bytes]} of the parts of :func:`_committed_parts`."""
-    return {str(p.relative_to(run_dir)): p.stat().st_size for files in parts.values() for p in files}
-
-
-def _read_committed(run_dir: Path, shard: int, state) -> dict[str, list]:
+def _read_committed(run_dir: RunDir, shard: int, state) -> dict[str, list]:
     """The tables of ``shard`` committed before ``state.next_step`` (a resumed shard's earlier
-    rows: they were computed by the interrupted process), checked against the parts its
-    checkpoint recorded (:func:`~fleetwear.fleet.checkpoint.check_committed_parts`)."""
+    rows: they were computed by the interrupted process; :meth:`RunDir.load_checkpoint` has
+    checked them against the parts its checkpoint recorded)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .checkpoint import check_committed_parts
-    parts = _committed_parts(run_dir, shard, state.next_step)
-    check_committed_parts(run_dir, shard, state, _part_sizes(run_dir, parts))
     out = {name: [] for name in TABLES}
-    for name, files in parts.items():
+    for name, files in run_dir.committed_parts(shard, state.next_step).items():
         for p in files:
             try:
                 out[name].append(_as_written_now(name, pq.read_table(p)))
             except (OSError, pa.ArrowException) as exc:
                 raise UserInputError(str(p), f"a damaged part ({str(exc).splitlines()[0][:80]})",
                                      "a part written by fleetwear: resume cannot rebuild it; run again "
-                                     "with `fleetwear run CONFIG --out DIR --force`") from None
+                                     "with `force`") from None
     return out
 
 
@@ -153,17 +114,16 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     """
     import pyarrow as pa
 
-    from ..io.layout import part_path
     from ..io.parquet import TableWriter, to_table
     from ..io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, profiles_schema
     from ..io.schema import N_PROFILE_BINS
-    from .checkpoint import config_fingerprint, load_checkpoint, save_checkpoint
+    from .checkpoint import config_fingerprint
     from .stepper import ShardSimulator, profile_sample_ids
     hooks.maybe_kill(spec.index, "start")
-    run_dir = None if run_dir is None else Path(run_dir)
+    run_dir = None if run_dir is None else RunDir(run_dir)
     fingerprint = config_fingerprint(config)
     n_steps, every = config.run.n_steps, config.run.checkpoint_every
-    state = None if run_dir is None else load_checkpoint(run_dir, spec.index, spec.wheel_id, fingerprint)
+    state = None if run_dir is None else run_dir.load_checkpoint(spec.index, spec.wheel_id, fingerprint)
     start = 0 if state is None else state.next_step
     kept = {name: [] for name in TABLES} if start == 0 else _read_committed(run_dir, spec.index, state)
     schemas = {"lifecycle": LIFECYCLE_SCHEMA, "events": EVENTS_SCHEMA, "profiles": profiles_schema(N_PROFILE_BINS)}
@@ -182,7 +142,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     if state is None:
         state = sim.initial_state()
     if run_dir is not None:
-        _remove_uncommitted(run_dir, spec.index, start)
+        run_dir.remove_uncommitted(spec.index, start)
     meta = {"fleetwear.shard": str(spec.index)}
     extra = {"profiles": {"fleetwear.profile_wheels": sim.wheel_id[sim.kept].tolist()}}
     for lo in range(start, n_steps, every):
@@ -190,7 +150,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
             writers = {}
             if run_dir is not None:
                 for name in TABLES:
-                    path = part_path(run_dir / f"{name}.parquet", spec.index, lo)
+                    path = run_dir.part(name, spec.index, lo)
                     path.parent.mkdir(parents=True, exist_ok=True)
                     writers[name] = stack.enter_context(TableWriter(
                         path, schemas[name], config=config, metadata={**meta, **extra.get(name, {})}))
@@ -204,7 +164,6 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
                 if on_step is not None:
                     on_step(1)
         if run_dir is not None:
-            state.parts = _part_sizes(run_dir, _committed_parts(run_dir, spec.index, state.next_step))
-            save_checkpoint(run_dir, spec.index, spec.wheel_id, state, fingerprint)  # ... then committed
+            run_dir.save_checkpoint(spec.index, spec.wheel_id, state, fingerprint)  # ... then committed
             hooks.maybe_kill(spec.index, state.next_step)
     return result(sim.threads)

@@ -1,88 +1,13 @@
 """The fleet lifecycle simulation: every wheel of a fleet, mileage step by mileage step.
 
-:func:`run_fleet` draws a fleet (:func:`~fleetwear.fleet.sampling.sample_fleet`), then for
-each of the ``run.n_steps`` mileage steps of ``run.step_km``:
-
-1. draws the trains' speeds (:func:`~fleetwear.fleet.sampling.draw_step_speeds`);
-2. marches every wheel of the shard over the step
-   (:func:`fleetwear.growth.march.advance`, ``physics.growth_model``): dynamics
-   windows on a :class:`~fleetwear.engine.taichi_engine.TaichiEngine`, each starting where
-   the wheel's last one ended (its contact angle and vibration, carried in the checkpoint),
-   with the wheel's own profile acting on its contact load (``physics.contact_feedback``),
-   and as many substeps as the closed loop's step control asks for (``windows``); a
-   wheel's rows depend on its own state only, not on its shard (``docs/wear.md``);
-3. measures the wheel: self-excited or not and locked or not (the step's last window),
-   the creep-force line f1 (null when not self-excited), the order spectrum of the profile,
-   the dominant order in 10-40 and its amplitude and level (dB re 1 µm), the levels of
-   orders 1-40;
-4. applies the maintenance policy (:func:`~fleetwear.fleet.maintenance.plan_maintenance`).
-
-Maintenance (``docs/config.md``)
---------------------------------
-* **reprofile**, reason ``interval``: the km since the last reprofiling reach
-  ``maintenance.interval_km``; reason ``threshold``: the highest single-order level over
-  ``maintenance.threshold_orders`` **exceeds** ``maintenance.threshold_db`` (strictly).
-  When both are due the reason is ``interval``.
-* the cut: radially the polygon depth ``max(δr) − min(δr)`` plus ``cut_margin_mm``, so the
-  diameter loses ``2 (depth + margin)``; the new profile is a residual roughness
-  (:func:`~fleetwear.fleet.sampling.draw_residual_profile`, rms drawn from
-  ``maintenance.residual_roughness_um``).
-* **replace**, reason ``scrap``: a wheel whose diameter after the cut, or after the step's
-  wear alone, is at or below ``fleet.scrap_diameter_mm`` is replaced by a new wheel of
-  ``maintenance.replacement_diameter_mm`` with a residual roughness profile (one event:
-  the reprofile it replaces is not logged).
-* both reset the km since reprofiling; a replacement also resets the wheel's distance.
-
-Between events the diameter only shrinks and r(θ) never increases (``check_invariants``
-asserts it every step).
-
-What a lifecycle row holds
---------------------------
-The wheel's state at the **end** of the step, after maintenance: ``diameter_mm``, the
-distances, ``dominant_order``, ``polygon_amplitude_um``, ``polygon_level_db`` and
-``order_levels_db`` describe the profile the wheel leaves the step with (after a
-reprofile: the residual; after a replacement: the new wheel); ``dominant_order`` is given
-only where the wheel is self-excited and not uniform (null elsewhere: :mod:`fleetwear.io.schema`,
-*Nulls*). ``speed_kmh``,
-``self_excited``, ``frequency_hz`` and ``mean_wear_mm`` describe the step's window. The
-level that triggered a reprofile is in the events table (``polygon_level_db``: the
-dominant order's level before the cut). ``distance_km`` counts from the start of the run
-(the wheels' earlier mileage is unknown) or from the wheel's installation in the run; the
-wheels start round, as if just reprofiled (distance since reprofiling 0).
-A last step shorter than ``step_km`` (horizon not a multiple of the step) is scaled to its
-own length.
-
-Randomness: every draw is keyed on (``run.seed``, what is drawn, wheel or trainset id,
-step, ...) (:mod:`fleetwear.streams`, :mod:`fleetwear.fleet.sampling`): the fleet
-per wheel and per trainset, the speeds per (trainset, step), the residual roughness of a
-maintained wheel per (wheel, step) and (wheel, step, order). There is no draw order, so the
-rows of a wheel do not depend on the shard, the worker or the other wheels. The engine is
-deterministic whatever the thread count, so a config and seed give identical tables
-however the run is split (``docs/scale-out.md``).
-
-Non-finite wheels: a wheel whose diameter, profile or wear goes NaN or infinite is flagged
-(``status`` = ``nonfinite``) from that step on and frozen: a round wheel stands in for it
-in later windows, its measured columns are NaN (``frequency_hz`` and ``dominant_order``
-null), it gets no maintenance and its distance
-stops. The other wheels go on unchanged; the summary counts and leaves out such wheels.
-
-Outputs: :func:`run_fleet` returns a :class:`~fleetwear.fleet.result.FleetResult` that holds
-the tables in memory (``lifecycle``, ``events``, ``profiles``: the deviation of a fixed sample
-of wheels every step, and ``wheels``: the sampled fleet) and the summary, computed from
-those tables, not read back. With an ``out_dir`` it also writes a run directory (read back
-with :func:`fleetwear.load_run`): each table as a partitioned dataset
-``<table>.parquet/shard=K/part-S.parquet`` (K not zero-padded; one part per shard and interval of
-``run.checkpoint_every`` steps, one row group per step; :mod:`fleetwear.fleet.shards`),
-``wheels.parquet``, ``summary.json`` and ``run.json`` (and ``report.html``, written by
-:func:`fleetwear.run` through the ``before_complete`` hook). The directory is written in
-place and marked incomplete in ``run.json`` until the end; each shard commits a checkpoint
-after each part (:mod:`fleetwear.fleet.checkpoint`), so an interrupted run resumes
-(``--resume``) with exactly the rows of an uninterrupted one. Every file is written to a
-temporary name and renamed.
+:func:`run_fleet` draws the fleet, marches its shards step by step (:func:`simulate_tables`)
+and returns a :class:`~fleetwear.fleet.result.FleetResult`; with an ``out_dir`` it writes a
+resumable run directory. What a step does and a lifecycle row holds: ``docs/outputs.md``;
+the maintenance rules: ``docs/config.md`` ``[maintenance]``; keyed draws and shards:
+``docs/scale-out.md``; commit, resume and non-finite wheels: ``docs/reliability.md``.
 """
 from __future__ import annotations
 
-import shutil
 import sys
 import time
 import warnings
@@ -100,8 +25,8 @@ from ..io.schema import daily_km_by_wheel
 from . import checkpoint
 from . import shards
 from .config import FleetConfig
-from .outdir import (check_out_dir, check_resume_dir, drop_set_aside, make_parents, remove_failed,
-                     restore, set_aside, umask_permissions, with_stored_layout, with_stored_overrides)
+from .outdir import with_stored_layout
+from .rundir import RunDir
 from .result import FleetResult, FleetSummary, fleet_table
 from .sampling import sample_fleet
 from .metrics import summary_intervals
@@ -125,7 +50,7 @@ def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
     (:func:`fleetwear.fleet.shards.shard_layout`, ``run.shard_wheels`` wheels each); every
     shard runs the whole horizon on its own. With a ``run_dir`` (an existing directory) the
     shards also write their Parquet parts and checkpoints there, continuing from a
-    checkpoint where it has one (``--resume``). With a Dask ``client`` the shards run as
+    checkpoint where it has one (``resume``). With a Dask ``client`` the shards run as
     tasks on its workers (:func:`fleetwear.fleet.distributed.run_shards`), else one after the
     other here. ``info``: ``{"threads", "steps", "profile_wheels", "shards", "shard_wheels",
     "shard_steps_run"}`` (the last: the steps each shard ran in this process or task, fewer
@@ -304,7 +229,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         How f1 (``frequency_hz``) is measured, see :data:`fleetwear.engine.line.LINE_METHODS`.
     initial_profiles : dict, optional
         Measured starting profiles by wheel id (:class:`fleetwear.io.measured.Measurement`,
-        ``--initial-profiles``): those wheels start from their measured diameter and profile
+        ``initial_profiles``): those wheels start from their measured diameter and profile
         instead of a drawn one. ``run.json`` keeps their fingerprint; ``resume`` needs the same.
     before_complete : callable, optional
         ``before_complete(result)`` runs after the summary is written and before the run
@@ -331,24 +256,20 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
             raise UserInputError("resume/force", True, "an out_dir to resume or replace")
         out, info, created, backup = None, None, [], None
     elif resume:
-        config = with_stored_overrides(config, out_dir)
+        run_dir = RunDir(out_dir)
+        config = run_dir.with_stored_overrides(config)
         initial = _checked_initial(config, initial_profiles)
-        out, info = check_resume_dir(out_dir, config, line_method)
+        info = run_dir.check_resume(config, line_method)
+        out = run_dir.path
         if info.get("initial_profiles") != _fingerprint(initial):
             raise UserInputError("initial_profiles", "a different set" if initial else None,
                                  "the measured profiles the run was started with (or none, as it was)")
         config = with_stored_layout(config, info)
         created, backup = [], None
     else:
-        out = check_out_dir(out_dir, force)
-        created = make_parents(out.parent)
-        backup = None
-        if out.exists():    # --force: checked above to be a run directory or an empty one
-            if any(out.iterdir()):
-                backup = set_aside(out)     # kept until the new run completes
-            else:
-                out.rmdir()
-        out.mkdir()
+        run_dir = RunDir(out_dir)
+        created, backup = run_dir.create(force)
+        out = run_dir.path
         info = {"format": checkpoint.RUN_FORMAT, "complete": False, "config_name": config.name,
                 "config_fingerprint": checkpoint.config_fingerprint(config), "wheels": config.fleet.wheels,
                 "steps": config.run.n_steps, "shard_wheels": shards.shard_size(config, client),
@@ -357,7 +278,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
                 "initial_profiles": _fingerprint(initial), "start_date": start_date(config),
                 "fleetwear_version": __version__}
         config = with_stored_layout(config, info)
-        checkpoint.write_run_info(out, info)
+        run_dir.write_info(info)
     if out is None and client is not None:
         config = with_stored_layout(config, {"shard_wheels": shards.shard_size(config, client)})
     try:
@@ -381,14 +302,9 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
             write_summary(summary, out / "summary.json")
             if before_complete is not None:
                 before_complete(result)
-            umask_permissions(out)
-            checkpoint.write_run_info(out, {**info, "complete": True, "files": checkpoint.committed_files(out)})
-            shutil.rmtree(out / checkpoint.CHECKPOINT_DIR, ignore_errors=True)   # the run is final now
-            drop_set_aside(out, info)
+            RunDir(out).mark_complete(info)
     except BaseException:
-        if out is not None and not resume and not checkpoint.committed_checkpoints(out):
-            remove_failed(out, [] if backup is not None else created)   # nothing to resume: leave nothing
-            if backup is not None:
-                restore(backup, out)                                   # the replaced run, as it was
+        if out is not None and not resume:
+            RunDir(out).discard(created, backup)
         raise
     return result

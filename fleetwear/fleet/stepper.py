@@ -8,17 +8,16 @@ applied) and :meth:`~ShardSimulator.rows` (the step's table rows, a :class:`Step
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.polygon_growth import WheelProfiles
 from ..engine.batch import WheelBatch
-from ..engine.line import DEFAULT_LINE_METHOD, check_line_method
+from ..engine.line import DEFAULT_LINE_METHOD
 from ..growth.march import SubstepMemory
-from ..growth.models import growth_model
 from ..growth.numerics import GrowthNumerics
+from ..growth.profiles import WheelProfiles
+from ..growth.simulation import WheelSimulation
 from ..growth.window import WheelDynamics
 from ..io.schema import N_ORDER_LEVELS, N_PROFILE_BINS, EventCode
 from ..physics import polygon
@@ -49,20 +48,6 @@ class StepRows:
         return {"lifecycle": self.lifecycle, "events": self.events, "profiles": self.profiles}
 
 
-def taichi_engine(params, threads: int, dt_s: float | None = None):
-    """A TaichiEngine, initialising Taichi with ``threads`` unless it already runs
-    (then ``threads`` is ignored with a warning: results do not depend on it)."""
-    from .. import taichi_runtime
-    from ..engine.taichi_engine import TaichiEngine
-    if taichi_runtime.is_initialised() and taichi_runtime.active_threads() != threads:
-        warnings.warn(f"Taichi already runs with {taichi_runtime.active_threads()} threads in this "
-                      f"process; run.threads = {threads} is ignored (results do not depend on it)",
-                      RuntimeWarning, stacklevel=3)
-    else:
-        taichi_runtime.init(threads)
-    return (TaichiEngine(params) if dt_s is None else TaichiEngine(params, dt_s=dt_s)), taichi_runtime.active_threads()
-
-
 @dataclass
 class _Advanced:
     """What :meth:`ShardSimulator.advance` hands on to the rest of the step."""
@@ -90,17 +75,19 @@ class ShardSimulator:
 
     def __init__(self, config: FleetConfig, wheel_id, line_method: str = DEFAULT_LINE_METHOD,
                  initial=None, numerics: GrowthNumerics | None = None, dt_s: float | None = None):
-        check_line_method(line_method)
         self.config, self.line_method = config, line_method
         self.initial = dict(initial or {})     # wheel_id -> io.measured.Measurement: a measured start
         self.wheel_id = np.asarray(wheel_id, dtype=np.int32)
         self.sample = sample_fleet(config, self.wheel_id)
         self.params = config.physics.parameters
-        self.model = growth_model(config.physics.growth_model)
-        self.engine, self.threads = taichi_engine(self.params, config.run.threads, dt_s)
+        self.simulation = WheelSimulation(
+            self.params, config.physics.growth_model,
+            numerics or GrowthNumerics(revolutions=float(config.run.window_revolutions)),
+            feedback=config.physics.contact_feedback, line_method=line_method,
+            threads=config.run.threads, dt_s=dt_s)
+        self.threads = self.simulation.threads   # sets Taichi up now, with the config's threads
         self.n_bins = N_PROFILE_BINS
         self.n_orders = min(MAX_ORDER, N_ORDER_LEVELS)
-        self.numerics = numerics or GrowthNumerics(revolutions=float(config.run.window_revolutions))
         self.kept = np.flatnonzero(np.isin(self.wheel_id, profile_sample_ids(config.fleet.wheels)))
 
     def initial_state(self) -> ShardState:
@@ -152,10 +139,8 @@ class ShardSimulator:
         # the step control keeps what it learnt while the operating point stays (a route at one speed)
         state.memory.valid &= speed_kmh == state.speed_kmh
         state.speed_kmh = np.asarray(speed_kmh, dtype=float).copy()
-        out = self.model.advance(self.engine, params, batch, profiles, state.theta_rad,
-                                 np.where(state.nonfinite, 0.0, km), self.numerics, state.dynamics,
-                                 feedback=config.physics.contact_feedback, line_method=self.line_method,
-                                 memory=state.memory)
+        out = self.simulation.advance(batch, profiles, state.theta_rad, np.where(state.nonfinite, 0.0, km),
+                                      state.dynamics, state.memory)
         hooks.after_step(step, self.wheel_id, profiles)
         return _Advanced(profiles, speed_kmh, km, out, out.mean_wear_m)
 

@@ -1,58 +1,10 @@
 """Fleet-level summary of a run (``summary.json``): pure pandas / NumPy post-processing.
 
-:func:`summarise` turns the lifecycle and events tables of a run (see
-:mod:`fleetwear.io.parquet`) into a JSON-ready dict. What each entry means:
-
-* ``horizon_km`` – mileage simulated per wheel position: ``(last step + 1) × run.step_km``,
-  capped at ``run.horizon_km``.
-* ``reprofilings_per_wheel_per_million_km`` / ``replacements_per_wheel_per_million_km`` –
-  events of that kind in the events table / (wheel positions × ``horizon_km``) × 10⁶.
-* ``mean_wheel_life_km`` / ``mean_wheel_life_years`` – mean life of the physical wheels
-  seen in the run, see *Wheel life* below.
-* ``share_self_excited`` – share of the lifecycle rows (wheel-steps) that are self-excited.
-* ``dominant_order_by_diameter_band`` – counts of ``dominant_order`` over the
-  **self-excited** rows, per 20 mm diameter band from ``fleet.scrap_diameter_mm`` up to
-  ``fleet.new_diameter_mm`` (``"830-850"``, ..., the last band ending at the new
-  diameter; rows outside the range go to the nearest end band). Orders are string keys.
-* ``field_check`` – see *Field check* below.
-* ``polygon_level_db`` – mean, median and 95th percentile of ``polygon_level_db`` over
-  all lifecycle rows (wheel-steps) [dB re 1 µm].
-* ``polygon_exposure`` – the share of the wheel-km above the watch level and the level
-  10,000 km after reprofiling: :func:`fleetwear.fleet.exposure.polygon_exposure`.
-* ``top_decile_orders`` – the rows whose ``polygon_level_db`` is at or above the 90th
-  percentile (``threshold_db``, ``rows``): the share of each ``dominant_order`` among them,
-  ``"not self-excited"`` (grown on the stable side) or ``"uniform"``.
-* ``confidence_95`` – added by the run (:func:`fleetwear.fleet.metrics.summary_intervals`):
-  the Monte Carlo 95 % interval of the reprofilings, replacements, life, level mean and p95
-  and share self-excited (a bootstrap over wheel positions), and per diameter band the orders
-  modal in at least 2.5 % of the resamples.
-* ``median_frequency_hz`` – median ``frequency_hz`` of the self-excited rows (None if none).
-* ``nonfinite_wheels`` – wheel positions whose state went NaN or infinite (a ``status`` of
-  ``nonfinite`` in some row). All their rows and events are left out of every other
-  entry (``wheels`` counts the others).
-
-Field check
------------
-For each field case (a row of :func:`fleetwear.io.field.read_field_cases`), take the
-self-excited lifecycle rows with ``|speed_kmh − case speed| <= 5 km/h`` and
-``|diameter_mm − case diameter| <= 10 mm`` (:data:`FIELD_SPEED_TOLERANCE_KMH`,
-:data:`FIELD_DIAMETER_TOLERANCE_MM`, both inclusive). Their modal (most frequent)
-``dominant_order`` – ties to the lowest order – must lie in
-``[order_low, order_high]`` of the case. A case with no matching row has
-``modal_order = None`` and fails. ``all_ok`` is true when there is at least one case and
-every case passes.
-
-Wheel life
-----------
-A wheel position holds the wheel present at the start, then one more after each ``replace``
-event, at ``x = (step + 1) × run.step_km``. A life both of whose ends lie in the run is
-observed; an end outside it is extrapolated at the position's mean diameter loss rate r
-[mm/km] (the diameter decreases between consecutive steps over their km, a replacement's
-jump left out; the fleet's pooled rate where r is not > 0): installed new at
-``x(first) − (new − D(first)) / r``, scrapped at ``x(last) + (D(last) − scrap) / r``. The
-mean is over all wheels seen; years use each position's daily km (a ``daily_km`` column,
-the ``daily_km`` argument, or ``E[operation.daily_km]``, in that order). ``life_estimate``
-says how many lives were fully observed, of how many wheels (positions and fitted)."""
+:func:`summarise` turns a run's lifecycle and events tables into a JSON-ready dict;
+:func:`field_check` and :func:`wheel_lives` compute two of its entries, :func:`write_summary`
+and :func:`read_summary` store it. What every entry means, and the *Field check* and *Wheel
+life* rules: ``docs/outputs.md``, ``summary.json``.
+"""
 from __future__ import annotations
 
 import json

@@ -1,31 +1,10 @@
 """Polygon growth over mileage: a dynamics window per wheel, then the profile is marched.
 
-Two growth models (:mod:`fleetwear.growth.models`):
-
-* ``"closed-loop"`` (the default): the wheel's profile feeds its contact load through the
-  vertical dynamics (:func:`fleetwear.physics.vertical.dynamic_load_profile`), the load the
-  LuGre friction bound, the creep force the wear. A window measures the wear that is locked
-  to the wheel, ``W_m`` per revolution for every order m (the Hann-tapered mean by wheel
-  angle: a line that drifts against the wheel averages out, as it does over a mileage
-  step). Each order is then marched with its complex gain ``G_m = W_m / r_m``,
-  ``r_m ← r_m e^(−G_m n) − S_m (1 − e^(−G_m n))/G_m`` over n revolutions (exact for a
-  linear loop; ``S_m`` is the part of the wear that does not scale with the profile). On a
-  locked wheel the wear is R-linear, ``W = G r + H conj(r_{N−m}) + S``: the pairs (m, N − m)
-  and the lock itself are marched together (:mod:`fleetwear.growth.conjugate`). Each
-  substep is corrected to second order by the departure its next window measures
-  (:func:`ramp_response`).
-  An order grows where the wear lands in antiphase with it (Re G < 0), decays where it
-  lands in phase. Nothing else sets the phase: the window starts at the wheel's own angle.
-* ``"coherent-bound"``: the upper bound on growth if every revolution's wear landed in
-  antiphase with the profile. The magnitude of the round wheel's single-revolution wear
-  pattern ``|w_m|`` (:func:`fleetwear.engine.revolutions.phase_aligned_mean`, no profile
-  feedback) is added to every order's amplitude, ``|r_m| ← |r_m| + |w_m| n``, keeping its
-  phase. It is a bound, not a prediction (issue 4's phase-lock estimator).
-
-Each wheel carries its profile (:class:`~fleetwear.analysis.polygon_growth.WheelProfiles`)
-and its contact angle θ in the wheel-fixed frame. A window is simulated in a local frame
-that starts at θ (the load profile is rotated into it spectrally, the wear pattern rotated
-back), so that no result depends on where the angle origin is. See ``docs/wear.md``.
+:func:`advance` marches a batch by its growth model (:mod:`fleetwear.growth.models`):
+``"closed-loop"`` (the default, the profile's own complex gains, with
+:mod:`fleetwear.growth.conjugate` for a locked wheel's pairs) or ``"coherent-bound"`` (an
+upper bound). Each wheel carries its profile and contact angle; windows run in its local
+frame. The window, the update, the substeps and the bound: ``docs/wear.md`` §2-4 and §7.
 """
 from __future__ import annotations
 
@@ -191,7 +170,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
     """March every wheel of ``batch`` over ``distance_km`` (n,) [km] at its operating point, by
     ``model`` (a :class:`~fleetwear.growth.models.GrowthModel`).
 
-    ``profiles`` (:class:`~fleetwear.analysis.polygon_growth.WheelProfiles`), the contact
+    ``profiles`` (:class:`~fleetwear.growth.profiles.WheelProfiles`), the contact
     angles ``theta_rad`` (n,) and the vibration ``dynamics`` are updated in place: a window
     starts where the wheel's last one ended (its angle, its vibration), so that the vibration
     and the wheel are followed from window to window.

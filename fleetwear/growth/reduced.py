@@ -1,41 +1,10 @@
 """The reduced-order growth model: each wheel's orders marched with tabulated gains, no dynamics
-window per wheel-step (issue 21; the design measured in ``docs/wear.md`` §11).
+window per wheel-step (experimental, not the fleet's default).
 
-Per operating cell (speed, load, damping on a lattice,
-:class:`~fleetwear.growth.reduced_tables.ReducedGrid`) a table holds:
-
-* whether steady sliding is unstable there (the Hopf analysis), f1, and the mean radial wear
-  per revolution of the round wheel, ``κ ⟨|Fτ|⟩`` over the limit cycle (``κ |Fτ0|`` on the
-  stable side) [m/rev];
-* the linear gain ``G(f)`` [1/rev] of an order whose line is at f: about the limit cycle
-  (:func:`fleetwear.physics.limit_cycle.self_excited_loop_gain`) where the cell is
-  self-excited, about steady sliding (:func:`fleetwear.physics.loop_gain.wear_loop_gain`)
-  where it is stable. The diameter enters only through f = m V/(π D). On the stable side also
-  the amplitude at which the order's forced lateral vibration reverses the creep speed,
-  ``Vb / |δẋ per m|`` (:func:`fleetwear.physics.loop_gain.creep_reversal_amplitude_m`): there
-  the loop saturates (``docs/wear.md`` §10), and a growing order is held at it;
-* where self-excited, the growth rate ``γ(u, a)`` [1/rev] of an order next to the line alone
-  on the wheel, against its amplitude a and its place ``u = f1/f2 − m`` (−1 < u < 1), from the
-  closed loop's own windows on a single-order profile (a describing function: it carries the
-  lock, which is stronger than Adler's weak-forcing range, and the locked order's growth), and
-  whether the line locked.
-
-A wheel's cell values are interpolated linearly between the lattice's corners that lie on the
-wheel's own side of the Hopf boundary (never across it). Each mileage step marches every order
-``r_m ← r_m e^(−G_m n)`` (exact, as the closed loop's update with S = 0; a growing order no
-further than its creep-reversal amplitude) except the two orders
-next to f1/f2, whose amplitudes follow ``da/dn = γ(u, a) a`` (midpoint rule over
-``substeps``), keeping their phase.
-
-Not carried (``docs/wear.md`` §12 measures what that costs): what the locked line does to the
-other orders (the closed loop's gains about the locked state, the half order N/2 and the
-sideband N + N/2 it grows, and their saturation, which is not linear), and the subcritical
-hysteresis (a cell is self-excited where steady sliding is unstable). So the reduced model
-follows the closed loop while the polygons grow (to 20,000 km within issue 21's criteria) and
-not after: it is experimental, not the fleet's default.
-
-Tables are built on demand, once per cell, and kept by content hash in memory and in the cache
-directory (``FLEETWEAR_CACHE``, default ``~/.cache/fleetwear``).
+:func:`advance` marches a batch with the per-cell tables of
+:class:`~fleetwear.growth.reduced_tables.ReducedTables` (a speed, load and damping lattice),
+built on demand and cached; :func:`march_step` is one step. What a cell holds, the march and
+what is not carried: ``docs/wear.md`` §12 (the design measured in §11).
 """
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ from ..engine.batch import EngineState, WheelBatch
 from ..errors import UserInputError
 from ..physics import stability, vertical, wear, wheel
 from .numerics import GrowthNumerics
-from .window_length import HARMONIC_WEIGHTS, LOCK_TOLERANCE_HZ, window_durations_s
+from .window_length import LOCK_TOLERANCE_HZ, window_durations_s
 
 #: wheel-angle bins of the wear measure in the kernel: orders up to 127 are measured
 FORCE_BINS = 256
@@ -154,7 +154,7 @@ def load_profile_coefficients(params, batch: WheelBatch, deviation_m, feedback: 
     return c
 
 
-def _kernel_load_profile(coeffs, theta_rad) -> np.ndarray:
+def kernel_load_profile(coeffs, theta_rad) -> np.ndarray:
     """The load profile in the window's local frame (angle 0 = the wheel's angle θ), on
     :data:`LOAD_PROFILE_POINTS` points, pre-compensated for the kernel's linear interpolation
     (which attenuates order m by sinc²(π m / K))."""
@@ -236,7 +236,7 @@ def growth_window(engine, params, batch: WheelBatch, deviation_m, theta_rad, mod
     # one spin-up for all wheels (cold and warm apart), then the measured windows by length: the
     # fewer and fuller the kernel calls, the fewer idle lanes (no wheel's result depends on the others)
     on = np.any(coeffs != 0)
-    load = _kernel_load_profile(coeffs, theta) if on else None
+    load = kernel_load_profile(coeffs, theta) if on else None
     start = _spun_up(engine, params, quiet, load, dynamics, numerics)
     for n_steps in np.unique(steps):
         idx = np.flatnonzero(steps == n_steps)
@@ -259,7 +259,7 @@ def _run_group(engine, params, quiet, coeffs, load, start, theta, duration_s, lo
     start.theta_rad = start.theta_rad - shift
     frame = theta + shift
     if load is not None and not loop:                       # the frame restarted: turn the load into it
-        load = _kernel_load_profile(coeffs, frame)
+        load = kernel_load_profile(coeffs, frame)
     res = engine.run(quiet, start, duration_s, record_every=numerics.record_every, record=("force",),
                      angle_bins=FORCE_BINS, revolution_slots=0 if loop else int(numerics.aligned_revolutions),
                      load_profile_n=load, taper=loop, wear_law=params.wear_law)

@@ -164,7 +164,7 @@ def campaigns(measurements: list[Measurement]) -> list[str]:
 
 
 def one_per_wheel(measurements: list[Measurement], path) -> dict[int, Measurement]:
-    """The measurements by wheel, refusing a wheel measured twice (``--initial-profiles`` takes
+    """The measurements by wheel, refusing a wheel measured twice (``initial_profiles`` takes
     one campaign: the wheel's state at the start of the run)."""
     out = {}
     for m in measurements:

@@ -1,63 +1,10 @@
 """Parquet outputs of the fleet simulator, through pyarrow with explicit schemas.
 
-Two tables:
-
-* :data:`~fleetwear.io.schema.LIFECYCLE_SCHEMA` – one row per wheel and mileage step (the
-  wheel's state at the end of the step);
-* :data:`~fleetwear.io.schema.EVENTS_SCHEMA` – one row per maintenance event (reprofile or
-  replacement).
-
-:class:`LifecycleWriter` writes either of them one row group per :meth:`~LifecycleWriter.write`
-call, so memory stays flat however long the horizon is. It writes to a hidden temporary
-file in the target directory and renames it onto ``path`` only when the ``with`` block
-ends without an exception: a run that fails leaves no half-written file (and an older
-file at ``path`` untouched).
-
-A fleet run writes each table as a **partitioned dataset**: a directory
-``lifecycle.parquet/`` holding ``shard=K/part-SSSSSS.parquet`` (shard K, not zero-padded, so
-that every hive reader, duckdb included, gets an integer ``shard``; steps from S;
-:mod:`fleetwear.io.layout`, which also reads the padded ``shard=00000`` of older runs),
-every part written by its own :class:`LifecycleWriter`. pandas and pyarrow read the
-directory like a single file (``pd.read_parquet(path)``, ``pq.read_table(path)``; they add
-the hive partition column ``shard``), duckdb with ``read_parquet('DIR/*/*.parquet',
-hive_partitioning = true)``, polars with ``pl.read_parquet(DIR)``; :func:`read_table` reads
-a file or a dataset in shard-then-step order, checking that every part is a readable
-fleetwear file of the expected columns, without the ``shard`` column. Hidden files
-(``.part-*.tmp`` being written) are ignored by all of them.
-
-File metadata (key-value, UTF-8 strings): ``fleetwear.config`` (the fleet TOML text),
-``fleetwear.version``, ``fleetwear.seed``, for the fleet tables ``fleetwear.columns`` (JSON:
-each column's unit and meaning, what the elements of the array columns are, when it is
-null; :func:`fleetwear.io.schema.column_descriptions`) and whatever else the caller passes.
-Read it back with :func:`read_metadata`.
-
-Nulls: only ``frequency_hz`` and ``dominant_order`` of the lifecycle table are nullable,
-null where ``self_excited`` is false, ``dominant_order`` also where the wheel is uniform
-(:mod:`fleetwear.io.schema`, *Nulls*).
-:func:`to_table` writes a NaN given for a nullable column as null (no NaN in those
-columns of a file); a null in any other column is an error.
-
-Columns (units in the names; ``level`` is dB re 1 µm, EN 15610 / ISO 3095)
--------------------------------------------------------------------------
-lifecycle: ``wheel_id`` int32, ``step`` int32 (0-based mileage step), ``distance_km``
-(total distance of the wheel, including earlier reprofiling cycles),
-``distance_since_reprofile_km``, ``diameter_mm``, ``speed_kmh``, ``load_kn`` (kN; the
-config's ``fleet.load_n`` is in N), ``damping_ratio`` float64, ``self_excited`` bool,
-``frequency_hz`` float64 (null when not self-excited), ``dominant_order`` int16 (null when
-not self-excited or uniform), ``polygon_amplitude_um``, ``polygon_level_db``, ``mean_wear_mm`` (mean
-radial wear in the step) float64, ``event`` dictionary
-(:data:`~fleetwear.io.schema.EVENT_VALUES`), ``order_levels_db`` fixed-size list<float32>[40]
-(element i is the level of order i + 1), ``status`` dictionary
-(:data:`~fleetwear.io.schema.STATUS_VALUES`: ``ok``, or ``nonfinite`` for a wheel whose
-state went NaN/inf; its measured columns are NaN from then on, ``frequency_hz`` and
-``dominant_order`` null), ``locked`` bool (the step's last window: the self-excited line
-sat on a multiple of the rotation frequency), ``windows`` int16 (dynamics windows the step
-took: the closed loop subdivides a step where the profile changes fast;
-:mod:`fleetwear.growth.march`).
-
-events: ``wheel_id`` int32, ``step`` int32, ``distance_km`` float64, ``event`` dictionary,
-``diameter_before_mm``, ``diameter_after_mm``, ``polygon_level_db`` float64, ``reason``
-dictionary (:data:`~fleetwear.io.schema.REASON_VALUES`).
+:class:`TableWriter` (``LifecycleWriter``) writes a table one row group per write and renames
+it into place only on success; :func:`read_table` reads a file or a partitioned dataset,
+:func:`read_metadata` its key-value metadata, :func:`to_table` turns columns into a checked
+table. The columns, nulls, metadata keys and readers: ``docs/outputs.md``; the dataset layout:
+``docs/scale-out.md``, *Output layout*.
 """
 from __future__ import annotations
 

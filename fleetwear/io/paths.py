@@ -13,7 +13,7 @@ HTML_GENERATOR = '<meta name="generator" content="fleetwear">'
 """The mark in the head of every HTML page fleetwear writes."""
 
 PNG_SOFTWARE = "fleetwear"
-"""The ``Software`` text of every PNG file a command writes at a user's path (``--plot``)."""
+"""The ``Software`` text of every PNG file a command writes at a user's path (``plot``)."""
 
 
 def written_by_fleetwear(path) -> bool:

@@ -1,28 +1,9 @@
 """``profiles.parquet``: radius deviation profiles of a sample of wheels.
 
-A run directory keeps the full circumferential shape r(θ) of a few wheels (the
-lifecycle table keeps only per-order levels), so that a report can draw a wheel in polar
-form and its order spectrum (:mod:`fleetwear.plots.polar`).
-
-Columns (non-nullable, like :data:`fleetwear.io.schema.LIFECYCLE_SCHEMA`)
--------------------------------------------------------------------------
-``wheel_id`` int32, ``step`` int32 (0-based mileage step; the profile is the wheel's state
-at the end of the step), ``distance_km`` float64 (as in the lifecycle table),
-``diameter_mm`` float64 (mean diameter 2 r̄), ``deviation_um``
-fixed-size list<float32>[K]: the radius deviation ``r(θ_k) − r̄`` [µm] at
-``θ_k = 2π (k + ½)/K``, k = 0 .. K-1 (:data:`~fleetwear.io.schema.PROFILE_GRID`), mean removed
-(:func:`fleetwear.physics.polygon.radius_deviation`). K is
-:data:`~fleetwear.io.schema.N_PROFILE_BINS` = 512 in :data:`~fleetwear.io.schema.PROFILES_SCHEMA`;
-:func:`~fleetwear.io.schema.profiles_schema` makes the schema for another K.
-
-Write it with :class:`~fleetwear.io.parquet.TableWriter` (same metadata rules: the
-fleet TOML and the seed are required)::
-
-    with TableWriter(run_dir / "profiles.parquet", PROFILES_SCHEMA, config=cfg) as w:
-        w.write({"wheel_id": ids, "step": steps, "distance_km": km, "diameter_mm": d,
-                 "deviation_um": dev_um})          # dev_um: (rows, 512)
-
-and read it back with :func:`read_profiles`.
+The full shape r(θ) of a few wheels of a run (the lifecycle table keeps only per-order
+levels), written with :class:`~fleetwear.io.parquet.TableWriter` and
+:data:`~fleetwear.io.schema.PROFILES_SCHEMA`, read back with :func:`read_profiles`. Its
+columns, grid and an example: ``docs/outputs.md``, ``profiles.parquet``.
 """
 from __future__ import annotations
 

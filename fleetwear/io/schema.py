@@ -1,51 +1,9 @@
 """The table schemas of a fleet run and the integer codes of their dictionary columns.
 
-One place for what a run writes (:mod:`fleetwear.io.parquet` writes and reads it):
-
-* :data:`LIFECYCLE_SCHEMA` – one row per wheel and mileage step;
-* :data:`EVENTS_SCHEMA` – one row per maintenance event;
-* :func:`profiles_schema` / :data:`PROFILES_SCHEMA` – the radius deviation of a sample of
-  wheels, every step (:mod:`fleetwear.io.profiles`);
-* :data:`WHEELS_SCHEMA` – the sampled fleet, one row per wheel position
-  (``wheels.parquet``: what the Monte Carlo drew, so that nothing draws it again).
-
-The codes of the ``event``, ``reason`` and ``status`` columns are :class:`EventCode`,
-:class:`ReasonCode` and :class:`StatusCode`; their names, lower-cased, are the strings
-stored in the Parquet dictionaries (``EVENT_VALUES`` etc. are derived from them, so the
-two cannot drift apart).
-
-Nulls
------
-Two columns are nullable, both of the lifecycle table, both null where ``self_excited`` is
-false (a wheel-step whose last window did not vibrate, and every row of a ``nonfinite``
-wheel, which is never self-excited), ``dominant_order`` also where the wheel is uniform:
-
-* ``frequency_hz`` – the creep-force line f1 exists only for a self-excited wheel. A NaN
-  handed to a nullable float column is written as null, so no file holds a NaN there
-  (SQL ``max()`` in duckdb would return NaN otherwise); pandas reads the nulls back as NaN.
-* ``dominant_order`` – the profile's largest order in 10-40, given only where the wheel
-  vibrates and that order stands :data:`~fleetwear.physics.polygon.GROWN_MARGIN_DB` (6 dB)
-  above the median level of the band (:func:`~fleetwear.physics.polygon.grown_order`;
-  otherwise the wheel is uniform): the order the self-excited vibration wears in, the one the
-  field check and the report's order maps use. Where it is null,
-  ``polygon_amplitude_um`` still gives the largest amplitude in 10-40. pandas reads the
-  int16 column with nulls as float64 (NaN), polars and duckdb as a nullable integer.
-
-Every other column of every table is non-nullable. ``polygon_amplitude_um``,
-``polygon_level_db`` and ``order_levels_db`` describe the profile, which exists whether
-or not the wheel vibrates, so they are always given; they, ``diameter_mm`` and
-``mean_wear_mm`` hold NaN in the rows of a ``nonfinite`` wheel (its state is lost), and
-only there.
-
-Units
------
-Units are in the column names (``_km``, ``_mm``, ``_um`` µm, ``_kmh`` km/h, ``_kn`` kN,
-``_hz``, ``_db`` dB re 1 µm; no suffix: dimensionless). The tables give the wheel load in
-kN (``load_kn``, in the lifecycle table and ``wheels.parquet`` alike) while the config
-draws it in N (``fleet.load_n``, ``fleet.car_load_n``): ``load_kn = load_n / 1000``, the
-same draw. :func:`column_descriptions` gives each column's unit and meaning;
-:class:`~fleetwear.io.parquet.TableWriter` stores them in the file metadata
-(:data:`COLUMNS_KEY`), so that other tools can read what the array columns hold.
+:data:`LIFECYCLE_SCHEMA`, :data:`EVENTS_SCHEMA`, :func:`profiles_schema` /
+:data:`PROFILES_SCHEMA` and :data:`WHEELS_SCHEMA`; the codes :class:`EventCode`,
+:class:`ReasonCode`, :class:`StatusCode`; :func:`column_descriptions` for the file metadata.
+Columns, *Nulls* (which columns may be null, and why) and units: ``docs/outputs.md``.
 """
 from __future__ import annotations
 

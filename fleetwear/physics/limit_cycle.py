@@ -1,35 +1,10 @@
 """The self-excited wheel's limit cycle by harmonic balance, and its linear response to the
 profile's load: the loop gain of every order past the Hopf point.
 
-**Limit cycle.** ``x(t) = X0 + Re Σ_{k=1..H} X_k e^(i k ω t)`` with the phase fixed by
-``Im X_1 = 0``. For a given x(t) the bristle equation of eq. 13 of Dong & Cao (2022),
-``ż = Vr − b(t) z`` with ``b = σ |Vr| / g(Vr)`` and ``Vr = Vb − ẋ``, is linear in z: its periodic
-solution is exact for piecewise-constant coefficients on M points per period (the alternating
-frequency–time scheme). The balance ``(ks − m k² ω² + i k ω cs) X_k = F_k`` of every harmonic
-k = 0..H of ``Fτ = σ0 z + σ1 ż + σ2 Vr`` gives X and ω (Newton, ``scipy.optimize.fsolve``).
-
-**Response to the profile (Floquet).** A relative load ``ε = Re ε_m e^(i ω_m t)`` (ω_m = mΩ;
-``ε_m = H(ω_m) r_m / P0``, :mod:`fleetwear.physics.vertical`) perturbs the state by
-``y = e^(i ω_m t) q(t)``, q periodic in the limit cycle's period T:
-
-    q̇ = (A(t) − i ω_m I) q + B(t),     q(0) = (I − Y(T))⁻¹ y_p(T)                (1)
-
-A, B the Jacobian and the load's input of the lateral equations along the cycle, Y the
-fundamental matrix and y_p the particular solution from 0 (RK4 on the grid). The response at
-``ω_m + k ω`` drifts against the wheel for k ≠ 0 (an unlocked line) and averages out of the
-wear; the part fixed to the wheel is the period mean of the linearised wear measure,
-``δw_m = κ ⟨sgn(Fτ) δFτ⟩`` (force law; work law: ``Fτ |Vr| / Vb``). Hence the loop gain
-``G_m = δw_m / r_m`` [1/rev], which on a zero-amplitude cycle (steady sliding) equals
-:func:`fleetwear.physics.loop_gain.wear_loop_gain`. It holds for orders whose line does not
-lock: (1) is singular where ω_m is a multiple of ω (the neutral phase: Adler's lock).
-
-References
-----------
-.. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
-.. [2] Nayfeh, A.H.; Balachandran, B. Applied Nonlinear Dynamics. Wiley, 1995, §5 (harmonic
-   balance) and §7 (Floquet theory of periodic solutions).
-.. [3] Cameron, T.M.; Griffin, J.H. An alternating frequency/time domain method for calculating
-   the steady-state response of nonlinear dynamic systems. J. Appl. Mech. 56, 149-154, 1989.
+:func:`limit_cycle` balances the cycle, :func:`self_excited_loop_gain` gives ``G_m`` [1/rev]
+about it, :func:`locked_gain` the locked line's wear. Eq. 13 of Dong & Cao (2022) [1]_,
+doi:10.3390/machines10080608. The method, eq. (1) = (F1) and the references: ``docs/wear.md``
+§10, *The two derivations, step by step*.
 """
 from __future__ import annotations
 

@@ -1,39 +1,9 @@
 """Linear growth rate of every polygon order, from the model's own transfer functions.
 
-The closed wear–dynamics loop (``docs/wear.md`` §1) linearised about steady sliding and
-composed in the frequency domain, with no time stepping. An order-m radius deviation
-``δr(θ) = Re r_m e^(i m θ)`` rolls through the contact at ``ω = m Ω`` (``Ω = 2V/D``) and:
-
-1. loads the contact, ``ΔFz = H(ω) r_m`` (:func:`fleetwear.physics.vertical.load_transfer`:
-   receptances, Hertz, contact filter), i.e. a relative load ``ε = ΔFz / P0``;
-2. scales the friction bound ``Fm, Fs ∝ Fz`` of eq. 13 of Dong & Cao (2022): ``g → g (1 + ε)``.
-   Linearised about ``Vr = Vb`` (``docs/model.md`` §4; ``d = Vb g′/g``, ``a = σ Vb/g``), the
-   bristle obeys ``δż = −d δẋ − a δz + Vb ε`` and the force ``δFτ = σ0 δz + σ1 δż − σ2 δẋ``;
-3. drives the wheel's lateral mode ``m ẍ + cs ẋ + ks x = Fτ`` (eq. 7). With ``s = iω``,
-   ``T(s) = (σ0 + σ1 s)/(s + a)`` and ``Z(s) = m s² + cs s + ks``:
-
-       X = T Vb ε / D(s),   D(s) = Z(s) + (T d + σ2) s
-       δFτ = T Vb ε · Z(s)/D(s)                                                  (1)
-
-   ``Z/D`` is the lateral amplification: 1 with the lateral motion frozen (X = 0), and
-   ``cs/(cs + c_f)`` at resonance, c_f the friction's (negative) damping; it diverges at the
-   Hopf point;
-4. wears the tread, per revolution at that angle (eq. 2): ``δw = κ δFτ`` with ``κ = Kw/(ρ b)``
-   (force law), or ``κ (δFτ − Fτ0 δẋ/Vb)`` (work law, ``Fτ |Vr|/Vb``).
-
-Marched as ``dr_m/dn = −W_m`` (n revolutions), the order's loop gain is ``G_m = δw_m / r_m``
-[1/rev]: it grows where ``Re G_m < 0`` (the wear lands in antiphase with the profile).
-This is the quantity the closed loop measures with its probe windows (``G = (W′ − W)/δ``,
-``fleetwear.growth.march.loop_gain``); the two agree on the stable side
-(``tests/test_loop_gain.py``). Where steady sliding is unstable (past the Hopf point) the wheel
-sits on a limit cycle and this linearisation does not describe it.
-
-References
-----------
-.. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
-.. [2] Hempelmann, K.; Knothe, K. An extended linear model for the prediction of short pitch
-   corrugation. Wear 191, 161-169, 1996 (the loop gain per wavelength).
-.. [3] Canudas de Wit, C. et al. IEEE Trans. Autom. Control 40(3), 419-425, 1995 (LuGre).
+:func:`wear_loop_gain` gives the loop gain ``G_m`` [1/rev] about steady sliding;
+:func:`creep_reversal_amplitude_m` where the loop saturates. Eqs. 2, 7, 13 of Dong & Cao (2022)
+[1]_, doi:10.3390/machines10080608. The derivation (steps 1-4, eq. (1) = (L1)) and the
+references: ``docs/wear.md`` §10, *The two derivations, step by step*.
 """
 from __future__ import annotations
 

@@ -1,31 +1,10 @@
 """Polygon metrics of a wheel's circumferential radius profile r(θ).
 
-Every function takes profiles sampled on ``K`` equally spaced angles
-``θ_k = 2π k / K`` (k = 0 .. K-1) along the **last** axis, shape ``(..., K)``; any
-leading axes are a batch (wheels, time steps, ...) and are kept in the result.
-
-Conventions
------------
-* **Order** N: number of waves round the circumference; its wavelength on the tread is
-  ``λ = π D / N`` and it is excited at ``f1 = N f2`` with ``f2 = V / (π D)``
-  (Dong & Cao 2022, eqs. 4-5 [1]_).
-* **Amplitude** of order N: the one-sided (semi-)amplitude ``A_N`` of its harmonic,
-  ``r(θ) = r̄ + Σ A_N cos(Nθ + φ_N)`` [m].
-* **Level**: dB re 1 µm of the rms value, ``L = 20 lg(r_rms / 1 µm)`` with
-  ``r_rms = A / √2`` for a sine, i.e. ``L = 10 lg(A² / 2)`` with A in µm
-  (the EN 15610 [2]_ / ISO 3095 [3]_ convention for rail and wheel roughness).
-* **Energy** of an order or band: its mean square ``A² / 2`` [m²]; the energies of all
-  orders 1 .. K/2 add up to the variance of the profile (Parseval).
-
-References
-----------
-.. [1] Dong, Y.; Cao, S. Polygonal Wear Mechanism of High-Speed Train Wheels Based on
-   Lateral Friction Self-Excited Vibration. Machines 2022, 10, 608,
-   doi:10.3390/machines10080608.
-.. [2] EN 15610:2019, Railway applications - Acoustics - Rail and wheel roughness
-   measurement related to noise generation.
-.. [3] ISO 3095:2013, Acoustics - Railway applications - Measurement of noise emitted by
-   railbound vehicles.
+Profiles are sampled on K equal angles along the last axis, shape ``(..., K)``; leading axes
+are a batch. :func:`order_spectrum`, :func:`order_level_db`, :func:`dominant_order`,
+:func:`grown_order`. Order, amplitude, level and energy as defined in ``docs/outputs.md``,
+*Polygon metrics* (Dong & Cao 2022, eqs. 4-5 [1]_, doi:10.3390/machines10080608; EN 15610
+[2]_, ISO 3095 [3]_).
 """
 import numpy as np
 

@@ -1,32 +1,9 @@
 """Vertical wheel-rail dynamics: how an out-of-round wheel modulates its own contact load.
 
-The wheel's radius deviation r(θ) rolls through the contact at ``θ = Ω t``; an order-m
-deviation is a roughness input at angular frequency ``ω = m Ω``. The linearised vertical
-system of wheel, contact and track turns it into a dynamic normal load
-
-    ΔFz(ω) = H_c(k) r(ω) / (α_W(ω) + α_R(ω) + α_C)                      (1)
-
-(Remington 1987; Thompson 2009, §5.2), where the receptances [m/N] are those of the wheel's
-unsprung mass ``α_W = −1/(M ω²)``, of the rail on its pads (an infinite Euler beam on a damped
-elastic foundation, Grassie et al. 1982) and of the linearised Hertz contact ``α_C = 1/k_H``,
-and ``H_c`` is the contact filter (the roughness is averaged over the contact patch). The
-sign: a high spot (r > 0) compresses the contact; every receptance is a displacement per
-force in the same direction, with the convention ``e^(+iωt)`` (damping → ``+iωc``).
-
-The load enters the friction bound of eq. 13 of Dong & Cao (2022) (``Fm, Fs ∝ Fz``), so the
-profile reaches the lateral LuGre dynamics through the contact; this path is fleetwear's,
-not the paper's (``docs/model.md``, ``docs/wear.md``).
-
-References
-----------
-.. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
-.. [2] Johnson, K.L. Contact Mechanics. Cambridge University Press, 1985, §4.2-4.3.
-.. [3] Remington, P.J. Wheel/rail rolling noise, I: Theoretical analysis. J. Acoust. Soc.
-   Am. 81(6), 1805-1823, 1987.
-.. [4] Grassie, S.L.; Gregory, R.W.; Harrison, D.; Johnson, K.L. The dynamic response of
-   railway track to high frequency vertical excitation. J. Mech. Eng. Sci. 24(2), 77-90, 1982.
-.. [5] Thompson, D.J. Railway Noise and Vibration. Elsevier, 2009, chapters 3 and 5.
-.. [6] Hetényi, M. Beams on Elastic Foundation. University of Michigan Press, 1946.
+:func:`load_transfer` gives ``ΔFz / r`` per order, eq. (1) = docs/model.md's (V1),
+:func:`dynamic_load_profile` the load round the wheel. The load scales the friction bound of
+eq. 13 of Dong & Cao (2022) [1]_, doi:10.3390/machines10080608; this path is fleetwear's, not
+the paper's. Model, parameters and references [1]-[6]: ``docs/model.md`` §7.
 """
 from __future__ import annotations
 

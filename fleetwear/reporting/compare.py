@@ -48,7 +48,7 @@ POLYGON_LEVEL_NOTE = (
     "saturates, within 20,000-100,000 km. Levels of wheels that ran longer since their reprofiling "
     "compare saturated amplitudes: these are larger with more damping and with less load, although "
     "more damping past the Hopf point, less load and a speed spread all slow the growth, as published "
-    "(Dong & Cao 2024). `fleetwear growth-map --method linear` gives the rates; docs/wear.md section 10 "
+    "(Dong & Cao 2024). `fleetwear growth-map` with the linear method gives the rates; docs/wear.md section 10 "
     "has both, measured, with their mechanisms.")
 """The what-if text the compare page gives beside the polygon levels (``docs/wear.md`` §10)."""
 

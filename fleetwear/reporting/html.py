@@ -333,7 +333,7 @@ def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE, *,
     write the worklist as ``worklist.csv`` beside the page (:func:`worklist_path`), linked
     from it; None (default): yes, except for another page than ``report.html`` inside a run
     directory (one with ``run.json``: its files are those ``fleetwear run`` writes and
-    ``--force`` replaces, ``worklist.csv`` among them); the page embeds the CSV in any case.
+    ``force`` replaces, ``worklist.csv`` among them); the page embeds the CSV in any case.
     A page that fleetwear did not write, or a worklist changed since its page was written (an
     annotated list), is not replaced unless ``force`` (:func:`check_worklist_replaceable`).
     """

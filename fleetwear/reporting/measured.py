@@ -1,4 +1,4 @@
-"""The page of ``fleetwear validate --growth``: the model's growth against repeated
+"""The page of ``fleetwear validate`` with a growth file: the model's growth against repeated
 measurements, per wheel and overall (:mod:`fleetwear.analysis.growth_check`)."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Read a run directory (written by ``fleetwear run CONFIG --out DIR``).
+"""Read a run directory (written by ``fleetwear run``).
 
 :func:`read_run_dir` returns the :class:`~fleetwear.fleet.result.FleetResult` of the run, the
 object :func:`fleetwear.run` returned. Files: ``lifecycle.parquet`` (required),
@@ -8,9 +8,8 @@ optional here: a missing events file means no events, a missing summary is recom
 partitioned datasets (``lifecycle.parquet/shard=K/part-S.parquet``) as ``fleetwear run``
 writes them, or single Parquet files; both read the same
 (:func:`fleetwear.io.parquet.read_table`). ``run.json`` says whether the run is complete;
-an incomplete (interrupted) run is refused (:func:`check_run_dir`), and so is a complete one
-whose files are not those its ``run.json`` recorded
-(:func:`fleetwear.fleet.checkpoint.check_committed_files`). Missing, truncated or foreign
+an incomplete (interrupted) run is refused, and so is a complete one whose files are not those
+its ``run.json`` recorded (:meth:`fleetwear.fleet.rundir.RunDir.check_readable`). Missing, truncated or foreign
 Parquet files are a one-line :class:`~fleetwear.errors.UserInputError`.
 """
 from __future__ import annotations
@@ -23,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import UserInputError
 from ..fleet.metrics import summary_intervals
 from ..fleet.result import FleetResult, FleetSummary
+from ..fleet.rundir import RunDir
 from ..fleet.simulate import WHEELS_FILE
 from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
 from ..io.parquet import full_dictionaries, read_metadata, read_table
@@ -114,24 +113,6 @@ def _read_table(path, columns=None, kind="lifecycle"):
     return read_table(path, columns=columns, schema=schema, what=what).replace_schema_metadata(None)
 
 
-def check_run_dir(path, where: str = "DIR", allow_incomplete: bool = False) -> Path:
-    """``path`` as a Path if it is a complete run directory; else a one-line
-    :class:`UserInputError`: no such directory, no ``lifecycle.parquet``, or an
-    interrupted run (``run.json`` with ``"complete": false``)."""
-    from ..fleet.checkpoint import check_committed_files, read_run_info
-    d = Path(path)
-    if not d.is_dir() or not (d / LIFECYCLE_FILE).exists():
-        raise UserInputError(where, str(d), "a run directory written by `fleetwear run` "
-                                            "(a directory with lifecycle.parquet)")
-    info = read_run_info(d)
-    if info is not None and not info.get("complete") and not allow_incomplete:
-        raise UserInputError(where, str(d), "a complete run; this one is incomplete (interrupted): "
-                             "finish it with `fleetwear run CONFIG --out DIR --resume`")
-    if info is not None and info.get("complete"):
-        check_committed_files(d, info)       # a deleted, cut or added part: never read as whole
-    return d
-
-
 def _read_wheels(run_dir: Path, notes: list):
     import pyarrow.parquet as pq
     path = run_dir / WHEELS_FILE
@@ -155,7 +136,7 @@ def read_run_dir(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bo
     from ..fleet.summary import read_summary, summarise
     from ..io.field import read_field_cases
     from ..io.schema import PROFILES_SCHEMA
-    run_dir = check_run_dir(run_dir, "run directory", allow_incomplete=allow_incomplete)
+    run_dir = RunDir(run_dir).check_readable("run directory", allow_incomplete=allow_incomplete).path
     lc_path = run_dir / LIFECYCLE_FILE
     notes = []
     tables = {"lifecycle": _read_table(lc_path)}        # checks every part first

@@ -6,7 +6,7 @@ frequencies m f2 = m V/(π D), so the force history, and the wear per order, cha
 Prints, for D = 920 mm against 919 / 910 / 875 mm at 300 km/h, the largest relative difference of
 the kernel's force history (the same seed roughness on every wheel) with and without feedback.
 
-Usage: ``python scripts/diameter_reuse_check.py``
+Usage: ``.venv/bin/python studies/diameter_reuse_check.py``
 """
 import json
 
@@ -16,8 +16,8 @@ import numpy as np
 def main() -> int:
     import fleetwear as fw
     fw.init()
-    from fleetwear.analysis.polygon_growth import initial_roughness
-    from fleetwear.growth.window import _kernel_load_profile, load_profile_coefficients
+    from fleetwear.growth.profiles import initial_roughness
+    from fleetwear.growth.window import kernel_load_profile, load_profile_coefficients
     from fleetwear.engine.batch import EngineState, WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.presets import DEFAULT_PRESET, load_preset
@@ -29,7 +29,7 @@ def main() -> int:
     start = EngineState.steady_sliding(p, batch, perturbation_m=1e-7)
     out = {}
     for feedback in (False, True):
-        load = _kernel_load_profile(load_profile_coefficients(p, batch, dev, feedback=feedback), np.zeros(diam.size)) \
+        load = kernel_load_profile(load_profile_coefficients(p, batch, dev, feedback=feedback), np.zeros(diam.size)) \
             if feedback else None
         res = engine.run(batch, start, 0.4, record_every=16, record=("force",), load_profile_n=load)
         f = res.force_n

@@ -10,7 +10,7 @@ kept at 160), ``substep_scale_max=<f>`` (the step control's largest increase), `
 A dt 1e-4 shorter (``dt=1.2499e-5``) is a change that should not matter: it measures the loop's
 own sensitivity, the floor against which any other change is judged.
 
-Usage: ``python scripts/compare_fleet_numerics.py WHEELS STEPS VARIANT``
+Usage: ``.venv/bin/python studies/compare_fleet_numerics.py WHEELS STEPS VARIANT`` (e.g. ``48 6 dt=1.2499e-5``)
 """
 import json
 import sys
@@ -24,23 +24,25 @@ CONFIG = Path(__file__).resolve().parents[1] / "configs" / "crh3-fleet.toml"
 
 
 def run(cfg, wheels, steps, variant=None):
-    from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.fleet.stepper import ShardSimulator
-    sim = ShardSimulator(cfg, np.arange(wheels))
-    state = sim.initial_state()
+    from fleetwear.growth.numerics import GrowthNumerics
+    numerics = GrowthNumerics(revolutions=float(cfg.run.window_revolutions))
+    dt_s = None
     if variant:
         key, value = variant.split("=")
         value = float(value)
         if key == "dt":
-            sim.engine = TaichiEngine(sim.params, dt_s=value)
+            dt_s = value
         elif key == "revolutions":
-            sim.numerics = replace(sim.numerics, revolutions=value, max_revolutions=8 * sim.numerics.revolutions)
+            numerics = replace(numerics, revolutions=value, max_revolutions=8 * numerics.revolutions)
         elif key == "kick":
-            sim.numerics = replace(sim.numerics, kick_m=value)
+            numerics = replace(numerics, kick_m=value)
         elif key == "substep_scale_max":
-            sim.numerics = replace(sim.numerics, substep_scale=(sim.numerics.substep_scale[0], value))
+            numerics = replace(numerics, substep_scale=(numerics.substep_scale[0], value))
         else:
             raise SystemExit(f"unknown variant {key!r}")
+    sim = ShardSimulator(cfg, np.arange(wheels), numerics=numerics, dt_s=dt_s)
+    state = sim.initial_state()
     rows, t = [], time.perf_counter()
     for s in range(steps):
         lc = sim.step(state, s).lifecycle

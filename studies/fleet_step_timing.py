@@ -6,7 +6,7 @@ JSON object: the package it ran (so that two code paths can be compared by alter
 processes with ``PYTHONPATH=<worktree>``), the ms per wheel-step and the mean windows per wheel of every step, and the sum of the
 last step's amplitudes (to see that both sides computed the same fleet).
 
-Usage: ``python scripts/fleet_step_timing.py WHEELS STEPS``
+Usage: ``.venv/bin/python studies/fleet_step_timing.py WHEELS STEPS`` (e.g. ``2048 2``)
 """
 import json
 import sys

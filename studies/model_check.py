@@ -1,0 +1,65 @@
+"""The reduced growth model against the closed loop, wheel by wheel (issue 21 item 3).
+
+Usage: ``.venv/bin/python studies/model_check.py [--wheels N] [--distance-km KM] [--seed S]
+[--preset NAME] [--png FILE [--force]] [--rows] [--cases | --seeds N]``
+
+Prints one JSON object on stdout (Taichi's banner goes to stderr). By default issue 21's check,
+:func:`fleetwear.analysis.model_check.compare` (``--wheels 24``: the criteria's figures after the
+last step, over every step and at each of ``BY_DISTANCE_KM``; ``--rows`` adds every row);
+``--cases`` the one-wheel comparison of ``CASES`` over 100,000 km
+(:func:`~fleetwear.analysis.model_check.cases`); ``--seeds 8`` the closed loop's spread over
+roughness draws at 300 km/h, 875 mm (:func:`~fleetwear.analysis.model_check.seed_spread`);
+``--png FILE`` plots reduced against closed loop (:func:`~fleetwear.analysis.model_check.plot`).
+Minutes: the closed loop's march, and the reduced model's cells the first time (cached after).
+``docs/wear.md`` §12 quotes it. Exit code 2 on a ``--png`` that cannot or must not be written.
+"""
+import argparse
+import contextlib
+import json
+import sys
+
+from fleetwear import taichi_runtime
+from fleetwear.analysis.model_check import cases, compare, plot, seed_spread
+from fleetwear.errors import UserInputError
+from fleetwear.io.paths import check_replaceable, check_writable
+from fleetwear.presets import DEFAULT_PRESET, load_preset
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="studies/model_check.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--wheels", type=int, default=24)
+    ap.add_argument("--distance-km", type=float, default=300_000.0)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--preset", default=DEFAULT_PRESET)
+    ap.add_argument("--png", default=None, help="plot reduced against closed loop into this PNG")
+    ap.add_argument("--rows", action="store_true", help="include every row in the JSON")
+    ap.add_argument("--cases", action="store_true", help="the one-wheel comparison of CASES over 100,000 km instead")
+    ap.add_argument("--seeds", type=int, default=0,
+                    help="instead: the closed loop at 300 km/h, 875 mm from this many roughness draws")
+    ap.add_argument("--force", action="store_true", help="replace a file at --png that fleetwear did not write")
+    args = ap.parse_args(argv)
+    taichi_runtime.console()          # before stdout points at stderr: no "graphical shell" notice
+    if args.png:           # before minutes of work: a writable path, not a file fleetwear did not write
+        try:
+            check_replaceable(check_writable(args.png, "--png", suffix=".png"), "--png", args.force)
+        except UserInputError as exc:
+            print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+            return 2
+    p = load_preset(args.preset)
+    if args.cases or args.seeds:
+        with contextlib.redirect_stdout(sys.stderr):
+            out = cases(p) if args.cases else seed_spread(p, args.seeds)
+            print(json.dumps(out), file=sys.__stdout__)
+        return 0
+    with contextlib.redirect_stdout(sys.stderr):      # Taichi's banner must not enter the JSON
+        res = compare(p, args.wheels, args.distance_km, seed=args.seed)
+    if args.png:
+        plot(res, args.png)
+    if not args.rows:
+        res.pop("rows")
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
