@@ -1,5 +1,5 @@
 """A read-only record of named results: the base of the API's result objects
-(:class:`fleetwear.analysis.studies.StudyResult`, :class:`fleetwear.fleet.result.FleetSummary`)."""
+(:class:`fleetwear.analysis.studies.StudyResult`, :class:`fleetwear.fleet.run.result.FleetSummary`)."""
 from __future__ import annotations
 
 import copy

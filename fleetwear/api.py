@@ -28,7 +28,7 @@ from .analysis.studies import evolve, hopf, simulate, stability, validate
 from .analysis.sweeps import bifurcation, growth_map, paper
 from .errors import UserInputError
 from .fleet.config import FleetConfig
-from .fleet.result import FleetResult, FleetSummary
+from .fleet.run.result import FleetResult, FleetSummary
 
 __all__ = list(API_NAMES)
 
@@ -75,7 +75,7 @@ def load_config(path_or_dict, **overrides) -> FleetConfig:
 def _client(workers, scheduler):
     if workers is None and scheduler is None:
         return contextlib.nullcontext(None)
-    from .fleet.distributed import connect
+    from .fleet.run.distributed import connect
     return connect(workers=workers, scheduler=scheduler)
 
 
@@ -107,7 +107,7 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
         Measured wheels (``docs/measurements.md``, one campaign): each listed wheel starts
         from its measured diameter and profile; the others are sampled as usual.
     """
-    from .fleet.simulate import run_fleet
+    from .fleet.run.simulate import run_fleet
     cfg = load_config(config)
     initial = measured_start(initial_profiles, cfg) if initial_profiles is not None else None
     finish = None
@@ -144,7 +144,7 @@ def measured_start(path, config=None) -> dict:
     """The measured wheels of a measurement CSV (one campaign) on the model's grid, by wheel id;
     with ``config``, the wheel ids are checked against its fleet before anything is fitted."""
     from .io.schema import N_PROFILE_BINS
-    from .fleet.simulate import check_measured
+    from .fleet.run.simulate import check_measured
     from .io.measured import on_model_grid, one_per_wheel, read_measurements
     rows = read_measurements(path)
     if config is not None:
@@ -281,7 +281,7 @@ def demo(out="reports/demo", preset=None, *, fleet: bool = True, paper: bool = T
     written (``figures``, ``hopf_beta``, ``paper``, and ``fleet``'s directory and field check)."""
     from .analysis.paper import progress_bar, reproduce
     from .data import demo_config_path
-    from .fleet.rundir import RunDir
+    from .fleet.run.rundir import RunDir
     from .io.paths import check_writable
     from .physics.stability import hopf_points
     from .plots.stability import plot_critical_curves

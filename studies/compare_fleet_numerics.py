@@ -24,7 +24,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "configs" / "crh3-fleet.toml"
 
 
 def run(cfg, wheels, steps, variant=None):
-    from fleetwear.fleet.stepper import ShardSimulator
+    from fleetwear.fleet.run.stepper import ShardSimulator
     from fleetwear.growth.numerics import GrowthNumerics
     numerics = GrowthNumerics(revolutions=float(cfg.run.window_revolutions))
     dt_s = None

@@ -21,7 +21,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "configs" / "crh3-fleet.toml"
 def main(argv=None) -> int:
     wheels, steps = (int(a) for a in (sys.argv[1:] if argv is None else argv)[:2])
     import fleetwear as fw
-    from fleetwear.fleet.stepper import ShardSimulator
+    from fleetwear.fleet.run.stepper import ShardSimulator
     cfg = fw.load_config(CONFIG, wheels=wheels, horizon_km=steps * 10_000.0)
     warm = ShardSimulator(cfg, np.arange(2))
     warm.step(warm.initial_state(), 0)

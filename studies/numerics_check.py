@@ -5,7 +5,7 @@ Usage: ``.venv/bin/python studies/numerics_check.py [CONFIG] [--wheels 64] [--ho
 
 Runs the fleet of CONFIG (default: the shipped demo config) in memory once with the defaults and
 once per variant and prints one JSON object on stdout (Taichi's banner goes to stderr):
-:func:`fleetwear.fleet.numerics_check.check` of the config with ``wheels`` and ``horizon_km``
+:func:`fleetwear.fleet.run.numerics_check.check` of the config with ``wheels`` and ``horizon_km``
 overridden. Minutes. ``docs/wear.md`` §5 ("Fleet statistics against immaterial numerics")
 quotes it.
 """
@@ -17,7 +17,7 @@ import sys
 from fleetwear import taichi_runtime
 from fleetwear.data import demo_config_path
 from fleetwear.fleet import load_config
-from fleetwear.fleet.numerics_check import check
+from fleetwear.fleet.run.numerics_check import check
 
 
 def main(argv=None) -> int:

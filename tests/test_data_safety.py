@@ -12,10 +12,10 @@ from fleet_cases import SHARD_TOML
 import fleetwear
 from fleetwear.cli.main import build_parser, main
 from fleetwear.errors import UserInputError
-from fleetwear.fleet import checkpoint as ck
+from fleetwear.fleet.run import checkpoint as ck
 from fleetwear.fleet import parse_config
-from fleetwear.fleet import simulate as sim
-from fleetwear.fleet import hooks
+from fleetwear.fleet.run import simulate as sim
+from fleetwear.fleet.run import hooks
 
 pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs")
 
@@ -68,7 +68,7 @@ def test_force_walks_the_whole_tree_it_would_remove(tmp_path, cfg, good_run, cap
     """A user's file anywhere under a run directory, or a hidden .tmp that is not the run's own,
     keeps --force from replacing it; the run's own files alone do not."""
     import shutil
-    from fleetwear.fleet.outdir import foreign_entries
+    from fleetwear.fleet.run.outdir import foreign_entries
     copy = tmp_path / "run"
     shutil.copytree(good_run, copy)
     assert foreign_entries(copy) == []

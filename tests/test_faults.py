@@ -18,8 +18,8 @@ from fleet_cases import N_STEPS, N_WHEELS, SHARD_TOML, assert_same_rows, sorted_
 import fleetwear
 from fleetwear.cli.main import main
 from fleetwear.fleet import parse_config
-from fleetwear.fleet import simulate as sim
-from fleetwear.fleet import hooks
+from fleetwear.fleet.run import simulate as sim
+from fleetwear.fleet.run import hooks
 from fleetwear.io.layout import dataset_files
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -209,7 +209,7 @@ def test_bad_run_options_write_nothing(base, tmp_path, capsys):
     early = tmp_path / "early"
     early.mkdir()
     from fleetwear.fleet import load_config
-    from fleetwear.fleet.checkpoint import config_fingerprint
+    from fleetwear.fleet.run.checkpoint import config_fingerprint
     (early / "run.json").write_text(json.dumps({
         "complete": False, "config_fingerprint": config_fingerprint(load_config(cfg)),
         "line_method": sim.DEFAULT_LINE_METHOD, "shard_wheels": N_WHEELS}))

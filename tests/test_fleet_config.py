@@ -403,16 +403,16 @@ def test_assumed_defaults_documented():
         assert a.why
         assert f"`{a.key}`" in doc, a.key
     # every key the loader accepts appears in the docs
-    src = (ROOT / "fleetwear" / "fleet" / "loader.py").read_text()
+    src = (ROOT / "fleetwear" / "fleet" / "config" / "loader.py").read_text()
     for block in re.findall(r"\bcheck_keys\(\"[a-z]+\", t, \(([^)]*)\)", src):
         for key in re.findall(r'"([a-z_]+)"', block):
             assert f"`{key}`" in doc, key
 
 
 def test_defaults_come_from_one_table():
-    from fleetwear.fleet.defaults import DEFAULTS
+    from fleetwear.fleet.config.defaults import DEFAULTS
     assert [a.key for a in ASSUMED_DEFAULTS] == [d.key for d in DEFAULTS.values() if d.assumed]
-    src = (ROOT / "fleetwear" / "fleet" / "loader.py").read_text()
+    src = (ROOT / "fleetwear" / "fleet" / "config" / "loader.py").read_text()
     assert "used.append(\"" not in src
 
 

@@ -1,4 +1,4 @@
-"""The fleet lifecycle simulation (fleetwear.fleet.simulate) and the run / report / compare
+"""The fleet lifecycle simulation (fleetwear.fleet.run.simulate) and the run / report / compare
 commands, on a tiny fleet: 24 wheels, 4 steps of 10,000 km, 5 revolutions per window."""
 import contextlib
 import io
@@ -18,11 +18,11 @@ import pytest
 
 from fleetwear.errors import UserInputError
 from fleetwear.fleet import load_config, parse_config
-from fleetwear.fleet import simulate as sim
-from fleetwear.fleet.maintenance import plan_maintenance
-from fleetwear.fleet.outdir import RUN_FILES
-from fleetwear.fleet.stepper import profile_sample_ids
-from fleetwear.fleet.summary import SUMMARY_KEYS
+from fleetwear.fleet.run import simulate as sim
+from fleetwear.fleet.run.maintenance import plan_maintenance
+from fleetwear.fleet.run.outdir import RUN_FILES
+from fleetwear.fleet.run.stepper import profile_sample_ids
+from fleetwear.fleet.run.summary import SUMMARY_KEYS
 from fleetwear.io.layout import dataset_files
 from fleetwear.io.parquet import read_metadata, read_table
 from fleetwear.io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, profiles_schema
@@ -427,7 +427,7 @@ def test_spectral_line_matches_the_refined_fit(calibrated):
     from fleetwear.engine.batch import EngineState, WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.engine.line import creep_force_line_hz
-    from fleetwear.fleet.simulate import LINE_RECORD_EVERY
+    from fleetwear.fleet.run.simulate import LINE_RECORD_EVERY
     batch = WheelBatch.from_values(calibrated, speed_kmh=np.linspace(200, 320, 8))
     engine = TaichiEngine(calibrated)
     spun = engine.run(batch, EngineState.steady_sliding(calibrated, batch, perturbation_m=1e-7), 0.2).state

@@ -94,7 +94,7 @@ def test_bad_measurement_files_are_one_line_exit_2_and_nothing_written(tmp_path,
 
 
 def test_a_fleet_starts_from_the_measured_wheels_and_samples_the_others(tmp_path):
-    from fleetwear.fleet.stepper import ShardSimulator
+    from fleetwear.fleet.run.stepper import ShardSimulator
     p = tmp_path / "m.csv"
     pd.concat([angle_rows(wheel=3), angle_rows(wheel=9, order=24, amp_um=4.0)]).to_csv(p, index=False)
     cfg = fleetwear.fleet.parse_config(SHARD_TOML.replace("horizon_km = 40000.0", "horizon_km = 10000.0"), name="m")

@@ -10,7 +10,8 @@ from types import SimpleNamespace
 from fleet_cases import N_STEPS, N_WHEELS, SHARD_TOML
 
 import fleetwear
-from fleetwear.fleet import hooks, parse_config
+from fleetwear.fleet import parse_config
+from fleetwear.fleet.run import hooks
 from fleetwear.io.layout import dataset_files
 from fleetwear.io.parquet import read_metadata, read_table
 from fleetwear.io.schema import (COLUMNS_KEY, EVENTS_SCHEMA, LIFECYCLE_SCHEMA, PROFILES_SCHEMA,
@@ -221,8 +222,8 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    from fleetwear.fleet.rundir import RunDir
-    from fleetwear.fleet.shards import _read_committed
+    from fleetwear.fleet.run.rundir import RunDir
+    from fleetwear.fleet.run.shards import _read_committed
     old = tmp_path / "old"
     shutil.copytree(run_dir, old)
     info = json.loads((old / "run.json").read_text())

@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from fleetwear.fleet import load_config
-from fleetwear.fleet.summary import (SUMMARY_KEYS, diameter_bands, modal_order, read_summary,
+from fleetwear.fleet.run.summary import (SUMMARY_KEYS, diameter_bands, modal_order, read_summary,
                                      summarise, wheel_lives, write_summary)
 from fleetwear.io.field import read_field_cases
 from fleetwear.io.parquet import LifecycleWriter
@@ -180,7 +180,7 @@ def test_field_check_windows(cfg):
                        "dominant_order": [20, 20, 7, 7, 7]})
     cases = pd.DataFrame({"case": ["a", "b"], "speed_kmh": [300.0, 200.0], "diameter_mm": [915.0, 915.0],
                           "order_low": [19, 10], "order_high": [21, 30]})
-    from fleetwear.fleet.summary import field_check
+    from fleetwear.fleet.run.summary import field_check
     fc = field_check(lc, cases)
     assert [c["rows"] for c in fc["cases"]] == [2, 0]
     assert [c["modal_order"] for c in fc["cases"]] == [20, None]

@@ -12,10 +12,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from fleetwear.fleet import load_config, sample_fleet
-from fleetwear.fleet.result import fleet_table
+from fleetwear.fleet.run.result import fleet_table
 from fleetwear.reporting import compare_runs, read_run_dir, write_report
 from fleetwear.reporting.compare import METRICS, reading
-from fleetwear.fleet.metrics import metric_values, result_stats
+from fleetwear.fleet.run.metrics import metric_values, result_stats
 from fleetwear.reporting.sections import life_sentence
 from fleetwear.reporting.workshop import MONTH_DAYS, cut_stats, monthly_load
 from fleetwear.reporting.worklist import WORKLIST_COLUMNS, final_state, worklist
@@ -118,9 +118,9 @@ def test_worklist_rows_and_csv(result, tmp_path):
 
 
 def test_a_run_directory_gets_its_worklist_csv_and_only_that(tmp_path, cfg):
-    """worklist.csv is one of a run directory's own files (fleet.outdir.RUN_FILES): its
+    """worklist.csv is one of a run directory's own files (fleet.run.outdir.RUN_FILES): its
     report.html writes it; another page there keeps the CSV inside itself."""
-    from fleetwear.fleet.outdir import RUN_FILES
+    from fleetwear.fleet.run.outdir import RUN_FILES
     assert "worklist.csv" in RUN_FILES
     run = with_fleet(write_run(tmp_path / "run", cfg), cfg)
     (run / "run.json").write_text('{"complete": true}', encoding="utf-8")
@@ -218,8 +218,8 @@ def test_metrics_with_unit_weights_are_the_summary(result):
 
 
 def test_the_summary_intervals_hold_the_summary(result):
-    from fleetwear.fleet.metrics import summary_intervals
-    from fleetwear.fleet.summary import modal_order
+    from fleetwear.fleet.run.metrics import summary_intervals
+    from fleetwear.fleet.run.summary import modal_order
     s = result.summary
     lc = result.tables["lifecycle"].to_pandas()
     ci = summary_intervals(lc, result.events, result.config, daily_km=result.daily_km())

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from fleetwear.fleet import load_config, parse_config
-from fleetwear.fleet.exposure import at_distance, km_above, row_km_above, step_levels
+from fleetwear.fleet.run.exposure import at_distance, km_above, row_km_above, step_levels
 from fleetwear.reporting import read_run_dir
 from fleetwear.reporting.planning import (WATCH_COLUMNS, end_dates, plan_section, policy_verdict,
                                           watch_list)

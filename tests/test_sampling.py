@@ -8,7 +8,7 @@ import pytest
 from fleetwear.errors import UserInputError
 from fleetwear.fleet import (draw_residual_profile, draw_step_speeds, load_config,
                              make_rng, parse_config, parse_distribution, sample_distribution, sample_fleet)
-from fleetwear.fleet.sampling import (apportion, distribution_ppf, draw_maintenance_residuals,
+from fleetwear.fleet.run.sampling import (apportion, distribution_ppf, draw_maintenance_residuals,
                                       speed_range_kmh)
 from fleetwear.streams import uniforms
 from fleetwear.physics.polygon import order_spectrum

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from fleet_cases import EQUALITY_STEPS, EQUALITY_TOML, EQUALITY_WHEELS, assert_same_rows, sorted_table
 
-from fleetwear.fleet import hooks, parse_config
-from fleetwear.fleet import shards as sh
-from fleetwear.fleet import simulate as sim
+from fleetwear.fleet import parse_config
+from fleetwear.fleet.run import hooks
+from fleetwear.fleet.run import shards as sh
+from fleetwear.fleet.run import simulate as sim
 
 pytestmark = pytest.mark.filterwarnings("ignore:Taichi already runs", "ignore::DeprecationWarning")
 
@@ -35,7 +36,7 @@ def reference(cfg, tmp_path_factory):
 def client():
     """A LocalCluster of one worker process (scaled to two by the test that needs it)."""
     pytest.importorskip("distributed")
-    from fleetwear.fleet.distributed import connect
+    from fleetwear.fleet.run.distributed import connect
     with connect(workers=1) as c:
         yield c
 

@@ -25,7 +25,7 @@ def test_fleet_statistics_stay_within_their_monte_carlo_interval():
     less than their own 95 % interval (32 wheels, 40,000 km; docs/wear.md §5)."""
     from fleetwear.data import demo_config_path
     from fleetwear.fleet import load_config
-    from fleetwear.fleet.numerics_check import check
+    from fleetwear.fleet.run.numerics_check import check
     res = check(load_config(demo_config_path()).with_overrides(wheels=32, horizon_km=40_000.0))
     assert set(res["variants"]) == {"dt 1e-4 shorter", "step 5,000 km", "probe x 2"}
     for name, v in res["variants"].items():

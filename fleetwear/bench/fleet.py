@@ -3,7 +3,7 @@
 The child is ``python -c`` with :data:`CHILD` (a user's script: ``import fleetwear``,
 :func:`fleetwear.init`, :func:`fleetwear.load_config`, :func:`fleetwear.run` into a run
 directory, :func:`fleetwear.report`); it stamps the wall clock after each part and after each
-mileage step's dynamics (``fleet.hooks.STEP_HOOK``, called once a step's wheels are marched
+mileage step's dynamics (``fleet.run.hooks.STEP_HOOK``, called once a step's wheels are marched
 through it, before its maintenance and table rows, which take milliseconds). The seconds to
 the first step run from the launch of the process (interpreter start, imports, Taichi init,
 kernel compile or offline-cache load, step 0). With ``cold``, a first child runs the same
@@ -29,7 +29,7 @@ import json, sys, time
 t = {{"start": time.time()}}
 a = json.loads(sys.argv[1])
 import fleetwear
-from fleetwear.fleet import hooks
+from fleetwear.fleet.run import hooks
 t["import"] = time.time()
 steps = {{}}
 hooks.STEP_HOOK = lambda step, wheel_id, profiles: steps.__setitem__(step, time.time())

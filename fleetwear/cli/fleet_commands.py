@@ -82,8 +82,8 @@ def _args_compare(p):
 
 def _run_dir(path, where: str) -> Path:
     """A complete run directory, else a one-line UserInputError
-    (:meth:`fleetwear.fleet.rundir.RunDir.check_readable`)."""
-    from ..fleet.rundir import RunDir
+    (:meth:`fleetwear.fleet.run.rundir.RunDir.check_readable`)."""
+    from ..fleet.run.rundir import RunDir
     return RunDir(path).check_readable(where).path
 
 
@@ -102,7 +102,7 @@ def _field_lines(fc: dict) -> list[str]:
 
 
 def cmd_run(args):
-    from ..fleet.rundir import RunDir
+    from ..fleet.run.rundir import RunDir
     cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
                           threads=args.threads, shard_wheels=args.shard_wheels)
     if args.out == "":
@@ -167,7 +167,7 @@ def cmd_report(args):
 
 def _interrupted(args, out: Path) -> str:
     """What an interrupted ``run`` kept, and the command that continues it."""
-    from ..fleet.rundir import RunDir
+    from ..fleet.run.rundir import RunDir
     run_dir = RunDir(out)
     kept = run_dir.checkpoints()
     if not kept:

@@ -13,7 +13,7 @@ OUTPUTS = ("p95_level_db", "reprofilings_per_million_km", "replacements_per_mill
 * ``reprofilings_per_million_km``, ``replacements_per_million_km`` – events per wheel
   position and 10⁶ km [1/10⁶ km];
 * ``mean_life_years`` – the summary's mean wheel life [years] (extrapolated where not
-  observed, see :mod:`fleetwear.fleet.summary`);
+  observed, see :mod:`fleetwear.fleet.run.summary`);
 * ``diameter_lost_mm_per_million_km`` – diameter lost to wear and cuts per wheel position
   and 10⁶ km [mm/10⁶ km];
 * ``min_diameter_mm`` – the smallest diameter any wheel reached [mm].
@@ -21,7 +21,7 @@ OUTPUTS = ("p95_level_db", "reprofilings_per_million_km", "replacements_per_mill
 
 
 def fleet_outputs(result) -> dict:
-    """:data:`OUTPUTS` of a :class:`~fleetwear.fleet.result.FleetResult`."""
+    """:data:`OUTPUTS` of a :class:`~fleetwear.fleet.run.result.FleetResult`."""
     s = result.summary
     lc = result.tables["lifecycle"].select(["wheel_id", "step", "diameter_mm", "event"]).to_pandas()
     lc = lc.sort_values(["wheel_id", "step"])
@@ -72,7 +72,7 @@ def run_outputs(config) -> dict:
     """The outputs of an in-memory fleet run of ``config`` (what a trial or a sample costs)."""
     import warnings
 
-    from ..fleet.simulate import run_fleet
+    from ..fleet.run.simulate import run_fleet
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Taichi already runs")
         return fleet_outputs(run_fleet(config, None, progress=False))

@@ -89,4 +89,4 @@ def runs_needed(space: Space) -> int:
     return space.samples * (len(space.parameters) + 2)
 
 
-__all__ = ["OUTPUTS", "SENSITIVITY_OUTPUTS", "Sensitivity", "sobol_indices", "sensitivity", "runs_needed"]
+__all__ = ["OUTPUTS", "SENSITIVITY_OUTPUTS", "Sensitivity", "sobol_indices", "fleet_sensitivity", "runs_needed"]

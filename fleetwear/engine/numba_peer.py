@@ -10,9 +10,12 @@ exp and log from LLVM's intrinsics. Two layouts: ``lanes=1``, one wheel per ``pr
 iteration with the time loop inside (the plain twin: one long dependency chain per core);
 ``lanes=L``, blocks of L wheels with the loop over the block inside the time loop (the
 Taichi kernel's layout: LLVM interleaves and partly vectorises the wheels; without Intel's
-SVML, which pip's llvmlite lacks, each vector exp or log is still scalar libm calls). Both
-agree with :class:`~fleetwear.engine.numpy_reference.NumpyEngine` to ~1e-14 (fastmath only
-reorders roundings). It is for the benchmark and its tests only.
+SVML, which pip's llvmlite lacks, each vector exp or log is still scalar libm calls; the block's
+state is one ``(8, L)`` array, rows :data:`LANE_ROWS`). The kernels take the per-wheel
+coefficients as one ``(17, n)`` array (rows :data:`PARAM_ROWS`: the Taichi kernel's, less its
+angle and profile rows) and the shared floats as one tuple (:data:`COEFFICIENTS`). Both agree
+with :class:`~fleetwear.engine.numpy_reference.NumpyEngine` to ~1e-14 (fastmath only reorders
+roundings). It is for the benchmark and its tests only.
 
 Numba is imported lazily (on the first :meth:`NumbaPeer.run`), so that importing
 :mod:`fleetwear.engine` never needs it; it is in the ``bench`` and ``test`` extras.
@@ -29,6 +32,29 @@ from .scheme import CREEP_SPEED_FLOOR_M_S, EXP_ARG_MIN, PHI1_SERIES_MAX, TWO_PI
 
 _KERNELS = {}  # (lanes, dynamic load) -> the window kernel (compiled on its first call, once per process)
 
+#: Rows of the per-wheel parameter array, in order (the 9 rows of ``c.oscillator`` first).
+PARAM_ROWS = (
+    "phi00", "phi01", "phi10", "phi11", "gamma0", "gamma1",  # full-step oscillator propagator
+    "half_phi10", "half_phi11", "half_gamma1",  # half step: the mid-step velocity predictor
+    "slip_speed", "sliding_force", "stribeck_drop", "load_coefficient",
+    "load_rotation_cos", "load_rotation_sin", "load_cos0", "load_sin0",
+)
+(ROW_PHI00, ROW_PHI01, ROW_PHI10, ROW_PHI11, ROW_GAMMA0, ROW_GAMMA1,
+ ROW_HALF_PHI10, ROW_HALF_PHI11, ROW_HALF_GAMMA1,
+ ROW_SLIP_SPEED, ROW_SLIDING_FORCE, ROW_STRIBECK_DROP, ROW_LOAD_COEFFICIENT,
+ ROW_LOAD_ROTATION_COS, ROW_LOAD_ROTATION_SIN, ROW_LOAD_COS0, ROW_LOAD_SIN0) = range(len(PARAM_ROWS))
+
+#: The shared floats, in order.
+COEFFICIENTS = ("dt", "inv_stribeck_speed", "stribeck_exponent", "bristle_rate_dt", "inv_bristle_rate_dt",
+                "inv_bristle_stiffness", "sigma0", "sigma1_over_dt", "sigma2")
+(COEF_DT, COEF_INV_VS, COEF_PHI, COEF_SZDT, COEF_INV_SZDT, COEF_INV_SZ, COEF_S0, COEF_S1DT,
+ COEF_S2) = range(len(COEFFICIENTS))
+
+#: Rows of a block's lane state (``lanes`` > 1); the first four are the rows of the state array.
+LANE_ROWS = ("x", "v", "z", "force", "load_cos", "load_sin", "x_lo", "x_hi")
+LANE_X, LANE_V, LANE_Z, LANE_FORCE, LANE_LOAD_COS, LANE_LOAD_SIN, LANE_X_LO, LANE_X_HI = range(len(LANE_ROWS))
+N_LANE_ROWS = len(LANE_ROWS)
+
 
 def numba_available() -> bool:
     """Whether Numba can be imported here."""
@@ -42,39 +68,51 @@ def numba_available() -> bool:
 def _build(lanes, dyn):
     """Define the window kernel for blocks of ``lanes`` wheels (1: one wheel per ``prange``
     iteration), with the dynamic load term compiled in or out (``dyn``, a constant of the
-    closure); Numba compiles it on its first call."""
+    closure); Numba compiles it on its first call.
+
+    The kernel is ``window(st, ext, wp, k, counts)``: the state ``(4, n)`` (x, v, z, F; advanced
+    in place), the extremes ``(4, n)`` (out), the per-wheel parameters ``(17, n)`` (rows
+    :data:`PARAM_ROWS`), the shared floats as a tuple (:data:`COEFFICIENTS`; a value, free to
+    pass to the inlined helpers) and the tuple ``(n_steps, i_half, i_q3)``.
+    """
     from numba import njit, prange
 
     floor, arg_min, series_max = CREEP_SPEED_FLOOR_M_S, EXP_ARG_MIN, PHI1_SERIES_MAX
 
     @njit(fastmath=True, inline="always")
-    def step(i, x, v, z, f, sph, osc, vb, fs0, df0, kd, inv_vs, phi, szdt, inv_szdt, inv_sz,
-             s0, s1dt, s2):
+    def step(i, x, v, z, f, sph, wp, k):
         # 1. mid-step velocity predictor (force held at the previous step's average)
-        vm = osc[6, i] * x + osc[7, i] * v + osc[8, i] * f
-        vr = vb[i] - vm
+        vm = wp[ROW_HALF_PHI10, i] * x + wp[ROW_HALF_PHI11, i] * v + wp[ROW_HALF_GAMMA1, i] * f
+        vr = wp[ROW_SLIP_SPEED, i] - vm
         ar = max(abs(vr), floor)
         # 2. Stribeck curve at the mid-step load
-        g = fs0[i] + df0[i] * np.exp(max(-np.exp(phi * np.log(ar * inv_vs)), arg_min))
+        g = wp[ROW_SLIDING_FORCE, i] + wp[ROW_STRIBECK_DROP, i] * np.exp(
+            max(-np.exp(k[COEF_PHI] * np.log(ar * k[COEF_INV_VS])), arg_min))
         if dyn:
-            g *= 1.0 + kd[i] * sph
+            g *= 1.0 + wp[ROW_LOAD_COEFFICIENT, i] * sph
         # 3. exact bristle update with Vr frozen; one division gives a·dt and 1/(a·dt)
         rr = 1.0 / (g * ar)
-        y = ar * ar * rr * szdt
+        y = ar * ar * rr * k[COEF_SZDT]
         e = np.exp(max(-y, arg_min))
-        zss = (g if vr >= 0.0 else -g) * inv_sz
+        zss = (g if vr >= 0.0 else -g) * k[COEF_INV_SZ]
         dz = z - zss
         if y < series_max:
             ph = 1.0 - y * 0.5 * (1.0 - y * (1.0 / 3.0) * (1.0 - y * 0.25 * (1.0 - y * 0.2 * (1.0 - y * (1.0 / 6.0)))))
         else:
-            ph = g * g * rr * inv_szdt * (1.0 - e)
+            ph = g * g * rr * k[COEF_INV_SZDT] * (1.0 - e)
         dzn = dz * (e - 1.0)  # z_new − z
         # 4. step-averaged creep force
-        fn = s0 * (zss + dz * ph) + s1dt * dzn + s2 * vr
+        fn = k[COEF_S0] * (zss + dz * ph) + k[COEF_S1DT] * dzn + k[COEF_S2] * vr
         # 5. exact oscillator step under the constant force
-        xn = osc[0, i] * x + osc[1, i] * v + osc[4, i] * fn
-        vn = osc[2, i] * x + osc[3, i] * v + osc[5, i] * fn
+        xn = wp[ROW_PHI00, i] * x + wp[ROW_PHI01, i] * v + wp[ROW_GAMMA0, i] * fn
+        vn = wp[ROW_PHI10, i] * x + wp[ROW_PHI11, i] * v + wp[ROW_GAMMA1, i] * fn
         return xn, vn, z + dzn, fn
+
+    @njit(fastmath=True, inline="always")
+    def rotate(i, cph, sph, wp):
+        # the dynamic load's phasor, one step on
+        cr, sr = wp[ROW_LOAD_ROTATION_COS, i], wp[ROW_LOAD_ROTATION_SIN, i]
+        return cph * cr - sph * sr, sph * cr + cph * sr
 
     @njit(fastmath=True, inline="always")
     def track(x, v, xn, vn, lo, hi, dt):
@@ -85,13 +123,12 @@ def _build(lanes, dyn):
         return min(lo, xn, xe), max(hi, xn, xe)
 
     @njit(parallel=True, fastmath=True)
-    def window(st, ext, osc, vb, fs0, df0, kd, cph0, sph0, cr, sr, n_steps, i_half, i_q3, dt, inv_vs, phi,
-               szdt, inv_sz, s0, s1dt, s2):
+    def window(st, ext, wp, k, counts):
         # the plain twin: one wheel per prange iteration, its state in scalars
-        inv_szdt = 1.0 / szdt
+        n_steps, i_half, i_q3 = counts
         for i in prange(st.shape[1]):
-            x, v, z, f = st[0, i], st[1, i], st[2, i], st[3, i]
-            cph, sph = cph0[i], sph0[i]
+            x, v, z, f = st[LANE_X, i], st[LANE_V, i], st[LANE_Z, i], st[LANE_FORCE, i]
+            cph, sph = wp[ROW_LOAD_COS0, i], wp[ROW_LOAD_SIN0, i]
             lo = hi = x
             for it in range(n_steps):
                 if it == i_half:
@@ -99,61 +136,59 @@ def _build(lanes, dyn):
                 if it == i_q3:
                     ext[0, i], ext[1, i] = lo, hi
                     lo = hi = x
-                xn, vn, z, f = step(i, x, v, z, f, sph, osc, vb, fs0, df0, kd, inv_vs, phi, szdt,
-                                    inv_szdt, inv_sz, s0, s1dt, s2)
+                xn, vn, z, f = step(i, x, v, z, f, sph, wp, k)
                 if dyn:
-                    cph, sph = cph * cr[i] - sph * sr[i], sph * cr[i] + cph * sr[i]
+                    cph, sph = rotate(i, cph, sph, wp)
                 if it >= i_half:
-                    lo, hi = track(x, v, xn, vn, lo, hi, dt)
+                    lo, hi = track(x, v, xn, vn, lo, hi, k[COEF_DT])
                 x, v = xn, vn
             ext[2, i], ext[3, i] = lo, hi
-            st[0, i], st[1, i], st[2, i], st[3, i] = x, v, z, f
+            st[LANE_X, i], st[LANE_V, i], st[LANE_Z, i], st[LANE_FORCE, i] = x, v, z, f
 
     @njit(fastmath=True, inline="always")
-    def block_steps(i0, i1, tracking, b0, X, V, Z, F, CP, SP, LO, HI, osc, vb, fs0, df0, kd, cr, sr, dt,
-                    inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2):
+    def block_steps(i0, i1, tracking, b0, ls, wp, k):
+        # steps i0..i1 of the block at wheel b0, its lane state ls (rows LANE_ROWS) in place
         for _ in range(i0, i1):
             for l in range(lanes):
                 i = b0 + l
-                x, v = X[l], V[l]
-                xn, vn, zn, fn = step(i, x, v, Z[l], F[l], SP[l], osc, vb, fs0, df0, kd, inv_vs,
-                                      phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2)
+                x, v = ls[LANE_X, l], ls[LANE_V, l]
+                xn, vn, zn, fn = step(i, x, v, ls[LANE_Z, l], ls[LANE_FORCE, l], ls[LANE_LOAD_SIN, l], wp, k)
                 if dyn:
-                    c = CP[l]
-                    CP[l] = c * cr[i] - SP[l] * sr[i]
-                    SP[l] = SP[l] * cr[i] + c * sr[i]
+                    ls[LANE_LOAD_COS, l], ls[LANE_LOAD_SIN, l] = rotate(
+                        i, ls[LANE_LOAD_COS, l], ls[LANE_LOAD_SIN, l], wp)
                 if tracking:
-                    LO[l], HI[l] = track(x, v, xn, vn, LO[l], HI[l], dt)
-                X[l], V[l], Z[l], F[l] = xn, vn, zn, fn
+                    ls[LANE_X_LO, l], ls[LANE_X_HI, l] = track(
+                        x, v, xn, vn, ls[LANE_X_LO, l], ls[LANE_X_HI, l], k[COEF_DT])
+                ls[LANE_X, l], ls[LANE_V, l], ls[LANE_Z, l], ls[LANE_FORCE, l] = xn, vn, zn, fn
+
+    @njit(fastmath=True, inline="always")
+    def restart_extremes(ls):
+        # a new run of the min/max of x, from the current x
+        for l in range(lanes):
+            ls[LANE_X_LO, l] = ls[LANE_X_HI, l] = ls[LANE_X, l]
 
     @njit(parallel=True, fastmath=True)
-    def blocked(st, ext, osc, vb, fs0, df0, kd, cph0, sph0, cr, sr, n_steps, i_half, i_q3, dt, inv_vs, phi,
-                szdt, inv_sz, s0, s1dt, s2):
+    def blocked(st, ext, wp, k, counts):
         # blocks of `lanes` wheels per prange iteration, the lane loop inside the time loop:
         # independent wheels interleave (latency hidden, partly vectorised); n is a multiple of lanes
-        inv_szdt = 1.0 / szdt
+        n_steps, i_half, i_q3 = counts
         for ib in prange(st.shape[1] // lanes):
             b0 = ib * lanes
-            X, V, Z, F = (st[0, b0:b0 + lanes].copy(), st[1, b0:b0 + lanes].copy(),
-                          st[2, b0:b0 + lanes].copy(), st[3, b0:b0 + lanes].copy())
-            CP, SP = cph0[b0:b0 + lanes].copy(), sph0[b0:b0 + lanes].copy()
-            LO, HI = X.copy(), X.copy()
-            block_steps(0, i_half, False, b0, X, V, Z, F, CP, SP, LO, HI, osc, vb, fs0, df0, kd, cr, sr, dt,
-                        inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2)
-            LO[:] = X
-            HI[:] = X
-            block_steps(i_half, i_q3, True, b0, X, V, Z, F, CP, SP, LO, HI, osc, vb, fs0, df0, kd, cr, sr, dt,
-                        inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2)
-            ext[0, b0:b0 + lanes] = LO
-            ext[1, b0:b0 + lanes] = HI
-            LO[:] = X
-            HI[:] = X
-            block_steps(i_q3, n_steps, True, b0, X, V, Z, F, CP, SP, LO, HI, osc, vb, fs0, df0, kd, cr, sr, dt,
-                        inv_vs, phi, szdt, inv_szdt, inv_sz, s0, s1dt, s2)
-            ext[2, b0:b0 + lanes] = LO
-            ext[3, b0:b0 + lanes] = HI
-            st[0, b0:b0 + lanes], st[1, b0:b0 + lanes] = X, V
-            st[2, b0:b0 + lanes], st[3, b0:b0 + lanes] = Z, F
+            ls = np.empty((N_LANE_ROWS, lanes))
+            pb = wp[:, b0:b0 + lanes].copy()  # the block's parameters, as the Taichi kernel's P
+            ls[LANE_X:LANE_FORCE + 1] = st[:, b0:b0 + lanes]
+            ls[LANE_LOAD_COS] = wp[ROW_LOAD_COS0, b0:b0 + lanes]
+            ls[LANE_LOAD_SIN] = wp[ROW_LOAD_SIN0, b0:b0 + lanes]
+            block_steps(0, i_half, False, 0, ls, pb, k)
+            restart_extremes(ls)
+            block_steps(i_half, i_q3, True, 0, ls, pb, k)
+            ext[0, b0:b0 + lanes] = ls[LANE_X_LO]
+            ext[1, b0:b0 + lanes] = ls[LANE_X_HI]
+            restart_extremes(ls)
+            block_steps(i_q3, n_steps, True, 0, ls, pb, k)
+            ext[2, b0:b0 + lanes] = ls[LANE_X_LO]
+            ext[3, b0:b0 + lanes] = ls[LANE_X_HI]
+            st[:, b0:b0 + lanes] = ls[LANE_X:LANE_FORCE + 1]
 
     return window if lanes == 1 else blocked
 
@@ -185,6 +220,20 @@ def _pad(a, n_pad):
     if a.shape[-1] == n_pad:
         return np.ascontiguousarray(a)
     return np.pad(a, [(0, 0)] * (a.ndim - 1) + [(0, n_pad - a.shape[-1])], mode="edge")
+
+
+def _parameter_rows(c, state):
+    """The per-wheel parameter array, rows in the order of :data:`PARAM_ROWS` (``(17, n)``)."""
+    load_cos0, load_sin0 = c.load_phase_mid_step(state.t_s)
+    rows = dict(zip(PARAM_ROWS[:9], c.oscillator))
+    rows.update(
+        slip_speed=c.slip_speed_m_s, sliding_force=c.sliding_force_n, stribeck_drop=c.stribeck_drop_n,
+        load_coefficient=c.load_coefficient, load_rotation_cos=c.load_rotation_cos,
+        load_rotation_sin=c.load_rotation_sin, load_cos0=load_cos0, load_sin0=load_sin0)
+    wp = np.empty((len(PARAM_ROWS), c.n_wheels))
+    for r, name in enumerate(PARAM_ROWS):
+        wp[r] = rows[name]
+    return wp
 
 
 class NumbaPeer(EngineBase):
@@ -227,13 +276,15 @@ class NumbaPeer(EngineBase):
         n_pad = -(-n // self.lanes) * self.lanes
         st = _pad(np.stack([state.x_m, state.v_m_s, state.z_m, state.force_n]), n_pad)
         ext = np.empty((4, n_pad))
-        cph, sph = c.load_phase_mid_step(state.t_s)
-        w = [_pad(a, n_pad) for a in (c.oscillator, c.slip_speed_m_s, c.sliding_force_n, c.stribeck_drop_n,
-                                      c.load_coefficient, cph, sph, c.load_rotation_cos, c.load_rotation_sin)]
+        coefficients = {
+            "dt": c.dt_s, "inv_stribeck_speed": c.inv_stribeck_speed_s_per_m,
+            "stribeck_exponent": c.stribeck_exponent, "bristle_rate_dt": c.bristle_rate_dt_m_per_n,
+            "inv_bristle_rate_dt": 1.0 / c.bristle_rate_dt_m_per_n,
+            "inv_bristle_stiffness": c.inv_bristle_stiffness_m_per_n, "sigma0": c.sigma0_n_per_m,
+            "sigma1_over_dt": c.sigma1_over_dt_n_per_m, "sigma2": c.sigma2_n_s_per_m}
         window = kernel(self.lanes, c.dynamic_load)
-        window(st, ext, *w, n_steps, i_half, i_q3, c.dt_s, c.inv_stribeck_speed_s_per_m, c.stribeck_exponent,
-               c.bristle_rate_dt_m_per_n, c.inv_bristle_stiffness_m_per_n, c.sigma0_n_per_m,
-               c.sigma1_over_dt_n_per_m, c.sigma2_n_s_per_m)
+        k = tuple(float(coefficients[name]) for name in COEFFICIENTS)
+        window(st, ext, _pad(_parameter_rows(c, state), n_pad), k, (int(n_steps), int(i_half), int(i_q3)))
         theta = np.mod(state.theta_rad + n_steps * c.angle_step_rad, TWO_PI)  # θ does not enter the step
         return {"x": st[0, :n].copy(), "v": st[1, :n].copy(), "z": st[2, :n].copy(), "force": st[3, :n].copy(),
                 "theta": theta, "extremes": ext[:, :n].copy(), "history": {}}

@@ -2,11 +2,11 @@
 
 One launch of ``advance_kernel`` advances every wheel over a whole window. The wheel loop is
 the outer, parallel loop; inside it a block of ``lanes`` wheels runs the time loop with its
-state in one local matrix (a named row per variable, a column per lane), and the step
+state in local vectors (one per variable, named by :class:`Lane`, a value per lane), and the step
 (``_lane_step``) is written per lane in a loop over the block that LLVM vectorises.
 
 The layouts are declared once: :data:`PARAM_ROWS` (per-wheel parameters), :class:`Lane`
-(the rows of the lane state), :data:`COEFFICIENTS` (shared floats) and :data:`COUNTS`
+(the lane state), :class:`Profile` (the load-profile lookup), :data:`COEFFICIENTS` (shared floats) and :data:`COUNTS`
 (shared integers). The compile-time switches are one :class:`KernelSwitches`; a switch that
 is off costs nothing. Host side: :class:`fleetwear.engine.taichi_engine.TaichiEngine`; the
 optimisations and what each bought: ``docs/performance.md``.
@@ -39,16 +39,25 @@ class Param:
 
 
 class Lane:
-    """Rows of a block's lane state: one per variable, a column per wheel of the block."""
+    """The lane state of a block: one vector (a value per wheel of the block) per variable, in
+    this order. Separate vectors, not one matrix: LLVM keeps them apart and the step runs a few
+    per cent faster with the load profile on."""
     X, V, Z, FORCE, THETA = range(5)  # the state in and out: rows of the state array too
     LOAD_COS, LOAD_SIN = 5, 6  # phasor of the dynamic load
     X_LO, X_HI = 7, 8  # extremes of x over the current run
     VISIT_SUM, VISIT_STEPS, VISIT_BIN = 9, 10, 11  # the current bin visit
     PARKED_BIN, PARKED_SUM, PARKED_STEPS = 12, 13, 14  # the last finished visit, until a flush
     REVOLUTION = 15
-    PROFILE_LO, PROFILE_HI, PROFILE_FRAC, PROFILE_POS = 16, 17, 18, 19  # ΔFz samples round θ½
-    TAPER_COS, TAPER_SIN = 20, 21  # the Hann weight's phasor
-    N = 22
+    TAPER_COS, TAPER_SIN = 16, 17  # the Hann weight's phasor
+    N = 18
+
+
+class Profile:
+    """Rows of a block's load-profile lookup (the matrix ``PR``, read-only in the vectorised
+    step): the two ΔFz samples round the mid-step angle and the fraction between them. The
+    position in the profile [bins] is the vector ``PS``, written by the gather loop only."""
+    LO, HI, FRAC = range(3)
+    N = 3
 
 
 #: The shared floats, in order.
@@ -97,12 +106,12 @@ def revolution_slot(rec_bits, bit):
 
 
 @ti.func
-def _lane_step(l, S: ti.template(), P: ti.template(), C: ti.template(), sw: ti.template()):
-    xx = S[Lane.X, l]
-    vv = S[Lane.V, l]
-    zz = S[Lane.Z, l]
+def _lane_step(l, S: ti.template(), P: ti.template(), C: ti.template(), PR: ti.template(), sw: ti.template()):
+    xx = S[Lane.X][l]
+    vv = S[Lane.V][l]
+    zz = S[Lane.Z][l]
     # 1. mid-step velocity predictor (force held at the previous step's average)
-    vm = P[Param.HALF_PHI10, l] * xx + P[Param.HALF_PHI11, l] * vv + P[Param.HALF_GAMMA1, l] * S[Lane.FORCE, l]
+    vm = P[Param.HALF_PHI10, l] * xx + P[Param.HALF_PHI11, l] * vv + P[Param.HALF_GAMMA1, l] * S[Lane.FORCE][l]
     vr = P[Param.SLIP_SPEED, l] - vm
     ar0 = ti.abs(vr)
     ar = ti.select(ar0 > CREEP_SPEED_FLOOR_M_S, ar0, CREEP_SPEED_FLOOR_M_S)
@@ -110,16 +119,16 @@ def _lane_step(l, S: ti.template(), P: ti.template(), C: ti.template(), sw: ti.t
     g = stribeck_f64(ar, P[Param.SLIDING_FORCE, l], P[Param.STRIBECK_DROP, l], C[Coef.INV_VS], C[Coef.PHI])
     thm = 0.0
     if ti.static(sw.angle or sw.profile):
-        thm = S[Lane.THETA, l] + 0.5 * P[Param.ANGLE_STEP, l]
+        thm = S[Lane.THETA][l] + 0.5 * P[Param.ANGLE_STEP, l]
         thm = ti.select(thm >= TWO_PI, thm - TWO_PI, thm)
     if ti.static(sw.dynamic_load or sw.profile):
         fzf = 1.0
         if ti.static(sw.dynamic_load):
-            fzf = 1.0 + P[Param.LOAD_COEFFICIENT, l] * S[Lane.LOAD_SIN, l]
+            fzf = 1.0 + P[Param.LOAD_COEFFICIENT, l] * S[Lane.LOAD_SIN][l]
         if ti.static(sw.profile):
             # ΔFz/P0 at mid-step, interpolated here: every lane meets the same code
-            fzf = fzf + P[Param.INV_LOAD, l] * (S[Lane.PROFILE_LO, l] * (1.0 - S[Lane.PROFILE_FRAC, l])
-                                                + S[Lane.PROFILE_HI, l] * S[Lane.PROFILE_FRAC, l])
+            fzf = fzf + P[Param.INV_LOAD, l] * (PR[Profile.LO, l] * (1.0 - PR[Profile.FRAC, l])
+                                                + PR[Profile.HI, l] * PR[Profile.FRAC, l])
             fzf = ti.select(fzf > LOAD_FACTOR_FLOOR, fzf, LOAD_FACTOR_FLOOR)
         g = g * fzf
     # 3. exact bristle update, Vr frozen; one division gives a·dt and 1/(a·dt)
@@ -136,15 +145,15 @@ def _lane_step(l, S: ti.template(), P: ti.template(), C: ti.template(), sw: ti.t
     # 5. exact oscillator step under the constant force
     xn = P[Param.PHI00, l] * xx + P[Param.PHI01, l] * vv + P[Param.GAMMA0, l] * f
     vn = P[Param.PHI10, l] * xx + P[Param.PHI11, l] * vv + P[Param.GAMMA1, l] * f
-    S[Lane.X, l] = xn
-    S[Lane.V, l] = vn
-    S[Lane.Z, l] = zz + dzn
-    S[Lane.FORCE, l] = f
+    S[Lane.X][l] = xn
+    S[Lane.V][l] = vn
+    S[Lane.Z][l] = zz + dzn
+    S[Lane.FORCE][l] = f
     if ti.static(sw.dynamic_load):
-        c = S[Lane.LOAD_COS, l]
-        s = S[Lane.LOAD_SIN, l]
-        S[Lane.LOAD_COS, l] = c * P[Param.LOAD_ROTATION_COS, l] - s * P[Param.LOAD_ROTATION_SIN, l]
-        S[Lane.LOAD_SIN, l] = s * P[Param.LOAD_ROTATION_COS, l] + c * P[Param.LOAD_ROTATION_SIN, l]
+        c = S[Lane.LOAD_COS][l]
+        s = S[Lane.LOAD_SIN][l]
+        S[Lane.LOAD_COS][l] = c * P[Param.LOAD_ROTATION_COS, l] - s * P[Param.LOAD_ROTATION_SIN, l]
+        S[Lane.LOAD_SIN][l] = s * P[Param.LOAD_ROTATION_COS, l] + c * P[Param.LOAD_ROTATION_SIN, l]
     if ti.static(sw.angle):
         # sum the wear measure × weight over the visit of the current bin; on leaving it, park
         # (bin, sum) until the next flush (at most one bin change in between), so that the
@@ -155,30 +164,30 @@ def _lane_step(l, S: ti.template(), P: ti.template(), C: ti.template(), sw: ti.t
             q = q * ar0 / P[Param.SLIP_SPEED, l]
         wt = 1.0
         if ti.static(sw.taper):
-            wt = 0.5 - 0.5 * S[Lane.TAPER_COS, l]
-            c = S[Lane.TAPER_COS, l]
-            S[Lane.TAPER_COS, l] = c * C[Coef.TAPER_COS_STEP] - S[Lane.TAPER_SIN, l] * C[Coef.TAPER_SIN_STEP]
-            S[Lane.TAPER_SIN, l] = S[Lane.TAPER_SIN, l] * C[Coef.TAPER_COS_STEP] + c * C[Coef.TAPER_SIN_STEP]
+            wt = 0.5 - 0.5 * S[Lane.TAPER_COS][l]
+            c = S[Lane.TAPER_COS][l]
+            S[Lane.TAPER_COS][l] = c * C[Coef.TAPER_COS_STEP] - S[Lane.TAPER_SIN][l] * C[Coef.TAPER_SIN_STEP]
+            S[Lane.TAPER_SIN][l] = S[Lane.TAPER_SIN][l] * C[Coef.TAPER_COS_STEP] + c * C[Coef.TAPER_SIN_STEP]
         kbin = ti.floor(thm * C[Coef.BIN_SCALE])
         kbin = ti.select(kbin > C[Coef.LAST_BIN], C[Coef.LAST_BIN], kbin)
-        changed = kbin != S[Lane.VISIT_BIN, l]
-        S[Lane.PARKED_BIN, l] = ti.select(changed, S[Lane.VISIT_BIN, l], S[Lane.PARKED_BIN, l])
-        S[Lane.PARKED_SUM, l] = ti.select(changed, S[Lane.VISIT_SUM, l], S[Lane.PARKED_SUM, l])
-        S[Lane.PARKED_STEPS, l] = ti.select(changed, S[Lane.VISIT_STEPS, l], S[Lane.PARKED_STEPS, l])
-        S[Lane.VISIT_SUM, l] = ti.select(changed, 0.0, S[Lane.VISIT_SUM, l]) + q * P[Param.BIN_WEIGHT, l] * wt
-        S[Lane.VISIT_STEPS, l] = ti.select(changed, 0.0, S[Lane.VISIT_STEPS, l]) + wt
-        S[Lane.VISIT_BIN, l] = kbin
+        changed = kbin != S[Lane.VISIT_BIN][l]
+        S[Lane.PARKED_BIN][l] = ti.select(changed, S[Lane.VISIT_BIN][l], S[Lane.PARKED_BIN][l])
+        S[Lane.PARKED_SUM][l] = ti.select(changed, S[Lane.VISIT_SUM][l], S[Lane.PARKED_SUM][l])
+        S[Lane.PARKED_STEPS][l] = ti.select(changed, S[Lane.VISIT_STEPS][l], S[Lane.PARKED_STEPS][l])
+        S[Lane.VISIT_SUM][l] = ti.select(changed, 0.0, S[Lane.VISIT_SUM][l]) + q * P[Param.BIN_WEIGHT, l] * wt
+        S[Lane.VISIT_STEPS][l] = ti.select(changed, 0.0, S[Lane.VISIT_STEPS][l]) + wt
+        S[Lane.VISIT_BIN][l] = kbin
     if ti.static(sw.angle or sw.profile):
-        th = S[Lane.THETA, l] + P[Param.ANGLE_STEP, l]
-        S[Lane.THETA, l] = ti.select(th >= TWO_PI, th - TWO_PI, th)
+        th = S[Lane.THETA][l] + P[Param.ANGLE_STEP, l]
+        S[Lane.THETA][l] = ti.select(th >= TWO_PI, th - TWO_PI, th)
     # extremum of x inside the step (v linear over the step) when v changes sign
     cross = vv * vn < 0.0
     den = ti.select(cross, vv - vn, 1.0)
     xe = ti.select(cross, xx + 0.5 * vv * vv * C[Coef.DT] / den, xn)
     lo = ti.select(xn < xe, xn, xe)
     hi = ti.select(xn > xe, xn, xe)
-    S[Lane.X_LO, l] = ti.select(lo < S[Lane.X_LO, l], lo, S[Lane.X_LO, l])
-    S[Lane.X_HI, l] = ti.select(hi > S[Lane.X_HI, l], hi, S[Lane.X_HI, l])
+    S[Lane.X_LO][l] = ti.select(lo < S[Lane.X_LO][l], lo, S[Lane.X_LO][l])
+    S[Lane.X_HI][l] = ti.select(hi > S[Lane.X_HI][l], hi, S[Lane.X_HI][l])
 
 
 @ti.func
@@ -195,27 +204,28 @@ def _flush_visit(bins: ti.template(), col, kbin, force_sum, n_steps, rev, C: ti.
 @ti.func
 def _flush_parked(S: ti.template(), l, bins: ti.template(), base, C: ti.template()):
     # flush the parked visit; when the bin index fell, the current visit opens the next revolution
-    _flush_visit(bins, base + l, S[Lane.PARKED_BIN, l], S[Lane.PARKED_SUM, l], S[Lane.PARKED_STEPS, l],
-                 S[Lane.REVOLUTION, l], C)
-    S[Lane.REVOLUTION, l] = S[Lane.REVOLUTION, l] + ti.select(S[Lane.PARKED_BIN, l] > S[Lane.VISIT_BIN, l], 1.0, 0.0)
+    _flush_visit(bins, base + l, S[Lane.PARKED_BIN][l], S[Lane.PARKED_SUM][l], S[Lane.PARKED_STEPS][l],
+                 S[Lane.REVOLUTION][l], C)
+    S[Lane.REVOLUTION][l] = S[Lane.REVOLUTION][l] + ti.select(S[Lane.PARKED_BIN][l] > S[Lane.VISIT_BIN][l], 1.0, 0.0)
 
 
 @ti.func
-def _gather_profile(S: ti.template(), P: ti.template(), K: ti.template(), prof: ti.template(), base, lanes):
+def _gather_profile(PR: ti.template(), PS: ti.template(), P: ti.template(), K: ti.template(), prof: ti.template(),
+                    base, sw: ti.template()):
     # the two profile samples round the mid-step angle and the fraction between them; the
     # gathers stay out of the vector loop, and no product is formed here (a lane of a
     # vectorised body and one of its remainder would round it apart)
     kp = K[Count.PROFILE_BINS]
-    for l in range(lanes):
-        fl = ti.floor(S[Lane.PROFILE_POS, l])
+    for l in range(sw.lanes):
+        fl = ti.floor(PS[l])
         j0 = ti.cast(fl, ti.i32)
         j0 = ti.select(j0 < 0, j0 + kp, j0)
         j1 = ti.select(j0 + 1 >= kp, j0 + 1 - kp, j0 + 1)
-        S[Lane.PROFILE_LO, l] = prof[j0, base + l]
-        S[Lane.PROFILE_HI, l] = prof[j1, base + l]
-        S[Lane.PROFILE_FRAC, l] = S[Lane.PROFILE_POS, l] - fl
-        ps = S[Lane.PROFILE_POS, l] + P[Param.PROFILE_STEP, l]
-        S[Lane.PROFILE_POS, l] = ti.select(ps >= kp - 0.5, ps - kp, ps)
+        PR[Profile.LO, l] = prof[j0, base + l]
+        PR[Profile.HI, l] = prof[j1, base + l]
+        PR[Profile.FRAC, l] = PS[l] - fl
+        ps = PS[l] + P[Param.PROFILE_STEP, l]
+        PS[l] = ti.select(ps >= kp - 0.5, ps - kp, ps)
 
 
 @ti.func
@@ -225,12 +235,13 @@ def _record(S: ti.template(), hist: ti.template(), base, ri, sw: ti.template()):
     for l in range(sw.lanes):
         for var, bit in ti.static(((Lane.X, 1), (Lane.V, 2), (Lane.Z, 4), (Lane.FORCE, 8))):
             if ti.static(rec & bit):
-                hist[ti.static(revolution_slot(rec, bit)), base + l, ri] = S[var, l]
+                hist[ti.static(revolution_slot(rec, bit)), base + l, ri] = S[var][l]
 
 
 @ti.func
 def _block_steps(i0, i1, S: ti.template(), P: ti.template(), C: ti.template(), K: ti.template(),
-                 hist: ti.template(), bins: ti.template(), prof: ti.template(), base, sw: ti.template()):
+                 PR: ti.template(), PS: ti.template(), hist: ti.template(), bins: ti.template(),
+                 prof: ti.template(), base, sw: ti.template()):
     # Steps i0..i1 of one block, in runs of plain steps between events (a record, a flush of
     # the angle bins), so that the hot loop carries no bookkeeping.
     lanes = ti.static(sw.lanes)
@@ -244,19 +255,19 @@ def _block_steps(i0, i1, S: ti.template(), P: ti.template(), C: ti.template(), K
             run = ti.min(run, K[Count.FLUSH_EVERY] - K[Count.FLUSH_PHASE])
         for _ in range(run):
             if ti.static(sw.profile):
-                _gather_profile(S, P, K, prof, base, lanes)
+                _gather_profile(PR, PS, P, K, prof, base, sw)
             for l0 in range(lanes // group):
                 for gg in ti.static(range(group)):
-                    _lane_step(l0 + gg * (lanes // group), S, P, C, sw)
+                    _lane_step(l0 + gg * (lanes // group), S, P, C, PR, sw)
         it += run
         if ti.static(sw.angle):
             K[Count.FLUSH_PHASE] += run
             if K[Count.FLUSH_PHASE] == K[Count.FLUSH_EVERY]:
                 K[Count.FLUSH_PHASE] = 0
                 for l in range(lanes):
-                    if S[Lane.PARKED_BIN, l] >= 0.0:
+                    if S[Lane.PARKED_BIN][l] >= 0.0:
                         _flush_parked(S, l, bins, base, C)
-                        S[Lane.PARKED_BIN, l] = -1.0
+                        S[Lane.PARKED_BIN][l] = -1.0
         if ti.static(sw.record_bits != 0):
             K[Count.RECORD_PHASE] += run
             if K[Count.RECORD_PHASE] == K[Count.RECORD_EVERY]:
@@ -284,19 +295,21 @@ def advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.ndar
             C = ti.Vector([coef[i] for i in ti.static(range(len(COEFFICIENTS)))], dt=ti.f64)
             K = ti.Vector([counts[i] for i in ti.static(range(len(COUNTS)))], dt=ti.i32)
             P = ti.Matrix.zero(ti.f64, N_P, lanes)
-            S = ti.Matrix.zero(ti.f64, Lane.N, lanes)
+            S = [ti.Vector.zero(ti.f64, lanes) for _ in ti.static(range(Lane.N))]
+            PR = ti.Matrix.zero(ti.f64, Profile.N, lanes)
+            PS = ti.Vector.zero(ti.f64, lanes)  # position in the load profile [bins]
             for l in range(lanes):
                 for r in ti.static(range(N_P)):
                     P[r, l] = wp[r, base + l]
                 for r in ti.static(range(Lane.THETA + 1)):
-                    S[r, l] = st[r, base + l]
-                S[Lane.TAPER_COS, l] = C[Coef.TAPER_COS0]
-                S[Lane.TAPER_SIN, l] = C[Coef.TAPER_SIN0]
-                S[Lane.LOAD_COS, l] = P[Param.LOAD_COS0, l]
-                S[Lane.LOAD_SIN, l] = P[Param.LOAD_SIN0, l]
-                S[Lane.VISIT_BIN, l] = -1.0
-                S[Lane.PARKED_BIN, l] = -1.0
-                S[Lane.PROFILE_POS, l] = P[Param.PROFILE_POS0, l]
+                    S[r][l] = st[r, base + l]
+                S[Lane.TAPER_COS][l] = C[Coef.TAPER_COS0]
+                S[Lane.TAPER_SIN][l] = C[Coef.TAPER_SIN0]
+                S[Lane.LOAD_COS][l] = P[Param.LOAD_COS0, l]
+                S[Lane.LOAD_SIN][l] = P[Param.LOAD_SIN0, l]
+                S[Lane.VISIT_BIN][l] = -1.0
+                S[Lane.PARKED_BIN][l] = -1.0
+                PS[l] = P[Param.PROFILE_POS0, l]
             # three runs: the first half, then the third and the last quarter, over whose x the
             # min/max is kept; a run-time loop over one call site keeps the kernel's AST (and its
             # per-process compile time) a third of three unrolled copies; tracking the first half
@@ -304,11 +317,11 @@ def advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.ndar
             for ph in range(3):
                 if ph == 2:
                     for l in range(lanes):
-                        ext[0, base + l] = S[Lane.X_LO, l]
-                        ext[1, base + l] = S[Lane.X_HI, l]
+                        ext[0, base + l] = S[Lane.X_LO][l]
+                        ext[1, base + l] = S[Lane.X_HI][l]
                 for l in range(lanes):
-                    S[Lane.X_LO, l] = S[Lane.X, l]
-                    S[Lane.X_HI, l] = S[Lane.X, l]
+                    S[Lane.X_LO][l] = S[Lane.X][l]
+                    S[Lane.X_HI][l] = S[Lane.X][l]
                 i0 = 0
                 i1 = K[Count.I_HALF]
                 if ph == 1:
@@ -317,16 +330,16 @@ def advance_kernel(wp: ti.types.ndarray(dtype=ti.f64, ndim=2), st: ti.types.ndar
                 elif ph == 2:
                     i0 = K[Count.I_Q3]
                     i1 = K[Count.N_STEPS]
-                _block_steps(i0, i1, S, P, C, K, hist, bins, prof, base, sw)
+                _block_steps(i0, i1, S, P, C, K, PR, PS, hist, bins, prof, base, sw)
             if ti.static(sw.angle):
                 for l in range(lanes):
-                    if S[Lane.PARKED_BIN, l] >= 0.0:
+                    if S[Lane.PARKED_BIN][l] >= 0.0:
                         _flush_parked(S, l, bins, base, C)
-                    if S[Lane.VISIT_BIN, l] >= 0.0:
-                        _flush_visit(bins, base + l, S[Lane.VISIT_BIN, l], S[Lane.VISIT_SUM, l],
-                                     S[Lane.VISIT_STEPS, l], S[Lane.REVOLUTION, l], C)
+                    if S[Lane.VISIT_BIN][l] >= 0.0:
+                        _flush_visit(bins, base + l, S[Lane.VISIT_BIN][l], S[Lane.VISIT_SUM][l],
+                                     S[Lane.VISIT_STEPS][l], S[Lane.REVOLUTION][l], C)
             for l in range(lanes):
-                ext[2, base + l] = S[Lane.X_LO, l]
-                ext[3, base + l] = S[Lane.X_HI, l]
+                ext[2, base + l] = S[Lane.X_LO][l]
+                ext[3, base + l] = S[Lane.X_HI][l]
                 for r in ti.static(range(Lane.THETA + 1)):
-                    st[r, base + l] = S[r, l]
+                    st[r, base + l] = S[r][l]

@@ -6,7 +6,7 @@ and is resolved once, at construction: the growth model's name into its object, 
 into :class:`~fleetwear.growth.numerics.GrowthNumerics`, and the engine, on first use, through
 :func:`fleetwear.engine.taichi_engine.default_engine` (the one place an analysis sets up Taichi).
 The single-wheel studies (:func:`fleetwear.analysis.polygon_growth.evolve`) and the fleet's shard
-stepper (:class:`fleetwear.fleet.stepper.ShardSimulator`) both march their wheels through
+stepper (:class:`fleetwear.fleet.run.stepper.ShardSimulator`) both march their wheels through
 :meth:`WheelSimulation.advance`.
 """
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """What-if comparison of several runs (e.g. the shipped ``configs/crh3-*.toml``).
 
-:func:`compare_runs` takes :class:`~fleetwear.fleet.result.FleetResult` objects (or reads run
+:func:`compare_runs` takes :class:`~fleetwear.fleet.run.result.FleetResult` objects (or reads run
 directories with :func:`~fleetwear.reporting.rundir.read_run_dir`) and returns one table row per
 run, with each metric's difference to the **first** run (the baseline) and its 95 % Monte
-Carlo confidence interval (a bootstrap over wheels, :mod:`fleetwear.fleet.metrics`),
+Carlo confidence interval (a bootstrap over wheels, :mod:`fleetwear.fleet.run.metrics`),
 plus a self-contained HTML page: one sentence per difference, a table of the differences,
 the table of values and one bar chart per metric (base64 PNG, inline CSS, no external links).
 """
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..fleet.result import FleetResult
+from ..fleet.run.result import FleetResult
 from ..plots.fleet_compare import plot_metric_bars
 from ..io.paths import HTML_GENERATOR
 from .htmlkit import CSS, figure_html, ok_html, table_html, esc, fmt
-from ..fleet.metrics import (N_RESAMPLES, SEED, bootstrap, interval, metric_values, resample_weights,
+from ..fleet.run.metrics import (N_RESAMPLES, SEED, bootstrap, interval, metric_values, resample_weights,
                              result_stats, same_fleet)
 from .planning import policy_holds
 from .rundir import DEFAULT_FIELD_FILE, read_run_dir
@@ -303,7 +303,7 @@ def unlike(runs) -> list[str]:
 
 def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RESAMPLES,
                  seed: int = SEED, paired: bool | None = None) -> tuple[pd.DataFrame, str]:
-    """Compare runs: :class:`~fleetwear.fleet.result.FleetResult` objects or run directories.
+    """Compare runs: :class:`~fleetwear.fleet.run.result.FleetResult` objects or run directories.
 
     Returns
     -------
@@ -357,7 +357,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
     parts.append(f'<p class="muted">95 % confidence intervals: {n_resamples} bootstrap resamples '
                  "over wheels (wheel positions drawn with replacement, seed "
                  f"{seed}; the metric recomputed on their lifecycle and events; "
-                 "fleetwear.fleet.metrics). Runs of the same sampled fleet are resampled with "
+                 "fleetwear.fleet.run.metrics). Runs of the same sampled fleet are resampled with "
                  f"the same draws (paired), others independently ({esc(pairs)}). The intervals "
                  "cover the sampling of the fleet, not the model or the extrapolation of wheel lives.</p>")
     parts.append(f'<p class="muted">{esc(POLYGON_LEVEL_NOTE)}</p>')
@@ -367,7 +367,7 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
     parts.append(table_html(head, rows, num_cols=range(2, 4 + len(METRICS))))
     parts.append('<p class="muted">Rates are per wheel position and 10⁶ km of running; wheel '
                  "lives are extrapolated where not observed in the run (see "
-                 "<code>fleetwear.fleet.summary</code>); polygon levels are over all wheel-steps; "
+                 "<code>fleetwear.fleet.run.summary</code>); polygon levels are over all wheel-steps; "
                  "shares in %. Orange bars: runs whose field check fails.</p>")
     parts.append("<h2>Metrics</h2>")
     fail = [r is False for r in table["field_check_ok"]]

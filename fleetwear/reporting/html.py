@@ -25,8 +25,8 @@ from ..plots.fleet import (plot_event_histogram, plot_order_diameter_map, plot_p
                            plot_typical_wheel)
 from ..plots.fleet_common import save_png
 from ..plots.fleet_workshop import plot_monthly_load, plot_order_band_heatmap
-from ..fleet.result import FleetResult
-from ..fleet.summary import without_nonfinite_wheels
+from ..fleet.run.result import FleetResult
+from ..fleet.run.summary import without_nonfinite_wheels
 from ..io.paths import HTML_GENERATOR, check_replaceable
 from .htmlkit import CSS, esc, figure_html, fmt, ok_html, table_html
 from .rundir import DEFAULT_FIELD_FILE, RunData, read_run_dir, report_view
@@ -122,7 +122,7 @@ SECTION_FIGURES = ("order_band_map", "workshop_load")
 
 
 def save_report_figures(run, out_dir, field_file=DEFAULT_FIELD_FILE) -> list[Path]:
-    """Save the report's figures of ``run`` (a :class:`~fleetwear.fleet.result.FleetResult`
+    """Save the report's figures of ``run`` (a :class:`~fleetwear.fleet.run.result.FleetResult`
     or a run directory) as ``out_dir/<name>.png``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -237,7 +237,7 @@ def render_report(run: RunData, *, due_within_km: float = DEFAULT_DUE_WITHIN_KM,
     parts.append('<p class="muted">Wheel life: km between a wheel\'s installation and its '
                  "replacement; an end outside the run is extrapolated at the wheel position's "
                  "mean diameter loss rate (wear and reprofiling cuts) to the new or the scrap "
-                 "diameter (see <code>fleetwear.fleet.summary</code>). Years use the daily km "
+                 "diameter (see <code>fleetwear.fleet.run.summary</code>). Years use the daily km "
                  "of the wheel's trainset.</p>")
 
     fc = s.get("field_check") or {}

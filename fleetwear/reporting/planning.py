@@ -10,7 +10,7 @@ watch list and the verdict on the policy (:func:`plan_section`).
   policy reprofiles it (the worklist's ``due_in_km`` with no horizon; none where no policy
   ever acts on it, an interval-free fleet whose level does not reach the threshold).
 * **Verdict** (:func:`policy_verdict`): the share of the wheel-km run above the watch level
-  (:mod:`fleetwear.fleet.exposure`) against ``maintenance.watch_share``: the policy holds the
+  (:mod:`fleetwear.fleet.run.exposure`) against ``maintenance.watch_share``: the policy holds the
   polygons below the watch level when the share is at most that.
 """
 from __future__ import annotations
@@ -85,10 +85,10 @@ def policy_verdict(run: RunData) -> dict | None:
     """The share of the wheel-km run above the watch level and whether the policy holds it
     at most ``maintenance.watch_share``: ``watch_level_db``, ``wheel_km``, ``km_above``,
     ``share_above``, ``watch_share``, ``holds`` (None without a config or rows). The share is
-    the summary's measure (:func:`fleetwear.fleet.exposure.polygon_exposure`), taken from the
+    the summary's measure (:func:`fleetwear.fleet.run.exposure.polygon_exposure`), taken from the
     tables so that a run made before the summary had it gets one too."""
-    from ..fleet.exposure import polygon_exposure
-    from ..fleet.summary import without_nonfinite_wheels
+    from ..fleet.run.exposure import polygon_exposure
+    from ..fleet.run.summary import without_nonfinite_wheels
     cfg = run.config
     if cfg is None or not len(run.lifecycle):
         return None
@@ -168,7 +168,7 @@ def plan_section(run: RunData, worklist_rows: pd.DataFrame | None, policy: str) 
                  "maintenance.watch_share (assumptions unless the config sets them: no checked "
                  "source gives a polygon limit). The level is the largest order of 10–40; the "
                  "wheel-km above it are taken linear in dB over each step "
-                 "(fleetwear.fleet.exposure). Dates: at each trainset's daily km.</p>")
+                 "(fleetwear.fleet.run.exposure). Dates: at each trainset's daily km.</p>")
     parts.append("</div>")
     return "".join(parts)
 

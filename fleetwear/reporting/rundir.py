@@ -1,15 +1,15 @@
 """Read a run directory (written by ``fleetwear run``).
 
-:func:`read_run_dir` returns the :class:`~fleetwear.fleet.result.FleetResult` of the run, the
+:func:`read_run_dir` returns the :class:`~fleetwear.fleet.run.result.FleetResult` of the run, the
 object :func:`fleetwear.run` returned. Files: ``lifecycle.parquet`` (required),
 ``events.parquet``, ``profiles.parquet``, ``wheels.parquet`` and ``summary.json`` (each
 optional here: a missing events file means no events, a missing summary is recomputed with
-:func:`fleetwear.fleet.summary.summarise`). The tables are
+:func:`fleetwear.fleet.run.summary.summarise`). The tables are
 partitioned datasets (``lifecycle.parquet/shard=K/part-S.parquet``) as ``fleetwear run``
 writes them, or single Parquet files; both read the same
 (:func:`fleetwear.io.parquet.read_table`). ``run.json`` says whether the run is complete;
 an incomplete (interrupted) run is refused, and so is a complete one whose files are not those
-its ``run.json`` recorded (:meth:`fleetwear.fleet.rundir.RunDir.check_readable`). Missing, truncated or foreign
+its ``run.json`` recorded (:meth:`fleetwear.fleet.run.rundir.RunDir.check_readable`). Missing, truncated or foreign
 Parquet files are a one-line :class:`~fleetwear.errors.UserInputError`.
 """
 from __future__ import annotations
@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..fleet.metrics import summary_intervals
-from ..fleet.result import FleetResult, FleetSummary
-from ..fleet.rundir import RunDir
-from ..fleet.simulate import WHEELS_FILE
+from ..fleet.run.metrics import summary_intervals
+from ..fleet.run.result import FleetResult, FleetSummary
+from ..fleet.run.rundir import RunDir
+from ..fleet.run.simulate import WHEELS_FILE
 from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
 from ..io.parquet import full_dictionaries, read_metadata, read_table
 from ..io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, daily_km_by_wheel
@@ -44,7 +44,7 @@ REPORT_LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_km", "distance_since_r
 @dataclass
 class RunData:
     """What a report draws from one run (:func:`report_view` of a
-    :class:`~fleetwear.fleet.result.FleetResult`)."""
+    :class:`~fleetwear.fleet.run.result.FleetResult`)."""
 
     path: Path
     metadata: dict
@@ -89,7 +89,7 @@ def config_from_metadata(metadata: dict):
     import dataclasses
 
     from ..fleet import config_from_dict, parse_config
-    from ..fleet.defaults import OVERRIDE_KEYS
+    from ..fleet.config.defaults import OVERRIDE_KEYS
     text = metadata.get("fleetwear.config", "")
     name = metadata.get("fleetwear.config_name", "fleet")
     if metadata.get("fleetwear.config_resolved"):
@@ -127,13 +127,13 @@ def _read_wheels(run_dir: Path, notes: list):
 
 
 def read_run_dir(run_dir, field_file=DEFAULT_FIELD_FILE, *, allow_incomplete: bool = False) -> FleetResult:
-    """Read a run directory into the :class:`~fleetwear.fleet.result.FleetResult` that
+    """Read a run directory into the :class:`~fleetwear.fleet.run.result.FleetResult` that
     :func:`fleetwear.run` returned for it (see the module docstring).
 
     ``field_file`` is the CSV of field cases for recomputing a missing ``summary.json``
     (:func:`fleetwear.io.field.read_field_cases`); None or a missing file: no field cases.
     """
-    from ..fleet.summary import read_summary, summarise
+    from ..fleet.run.summary import read_summary, summarise
     from ..io.field import read_field_cases
     from ..io.schema import PROFILES_SCHEMA
     run_dir = RunDir(run_dir).check_readable("run directory", allow_incomplete=allow_incomplete).path

@@ -207,7 +207,7 @@ def worklist_section(run: RunData, rows: pd.DataFrame, due_within_km: float, lim
 def workshop_section(run: RunData, figure: str = "") -> str:
     """Reprofilings and replacements per month (a table and ``figure``, its HTML) and the
     material removed per cut."""
-    from ..fleet.summary import without_nonfinite_wheels
+    from ..fleet.run.summary import without_nonfinite_wheels
     cfg = run.config
     parts = ["<h2>Workshop load per month</h2>"]
     if cfg is None:

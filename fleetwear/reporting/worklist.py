@@ -3,7 +3,7 @@
 A wheel is on the list (:func:`worklist`) when, at its last step,
 
 * its highest level over ``maintenance.threshold_orders`` (the level the threshold policy
-  compares, :func:`fleetwear.fleet.maintenance.plan_maintenance`) is above
+  compares, :func:`fleetwear.fleet.run.maintenance.plan_maintenance`) is above
   ``maintenance.threshold_db`` (due now, ``due_in_km = 0``), or that level, growing at its
   rate over the last step of the current reprofiling cycle, reaches the threshold within
   ``due_within_km`` (an estimate);

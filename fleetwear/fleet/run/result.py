@@ -24,17 +24,17 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from .._record import Record
-from ..io.schema import daily_km_by_wheel, list_column
-from .config import FleetConfig
+from ..._record import Record
+from ...io.schema import daily_km_by_wheel, list_column
+from ..config import FleetConfig
 from .sampling import FleetSample
 
 
 class FleetSummary(Record):
-    """The fleet-level summary of a run (:func:`fleetwear.fleet.summary.summarise`).
+    """The fleet-level summary of a run (:func:`fleetwear.fleet.run.summary.summarise`).
 
-    Every entry of the summary (:data:`fleetwear.fleet.summary.SUMMARY_KEYS` and the rest, each
-    described in :mod:`fleetwear.fleet.summary`) is an attribute (``summary.wheels``,
+    Every entry of the summary (:data:`fleetwear.fleet.run.summary.SUMMARY_KEYS` and the rest, each
+    described in :mod:`fleetwear.fleet.run.summary`) is an attribute (``summary.wheels``,
     ``summary.polygon_level_db["p95"]``) and an item (``summary["field_check"]``), read-only;
     :meth:`to_dict` gives a deep copy, what ``summary.json`` and ``fleetwear run``'s JSON hold.
     ``field_check_ok`` is the one derived attribute.
@@ -70,7 +70,7 @@ class FleetSummary(Record):
 
 def fleet_table(config: FleetConfig, sample: FleetSample) -> pa.Table:
     """The sampled fleet as a table of :data:`fleetwear.io.schema.WHEELS_SCHEMA`."""
-    from ..io.schema import WHEELS_SCHEMA
+    from ...io.schema import WHEELS_SCHEMA
     names = np.array([r.name for r in config.operation.routes], dtype=object)
     cols = {"wheel_id": sample.wheel_id, "trainset": sample.trainset, "car": sample.car,
             "position": sample.position, "route": names[sample.route], "daily_km": sample.daily_km,

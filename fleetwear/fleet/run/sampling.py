@@ -28,11 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..growth.profiles import (ROUGHNESS_MAX_ORDER, initial_roughness, roughness_from_phases,
+from ...growth.profiles import (ROUGHNESS_MAX_ORDER, initial_roughness, roughness_from_phases,
                                        roughness_orders)
-from ..errors import UserInputError
-from ..streams import uniforms
-from .config import Distribution, FleetConfig, parse_distribution
+from ...errors import UserInputError
+from ...streams import uniforms
+from ..config import Distribution, FleetConfig, parse_distribution
 
 MIN_SPEED_KMH = 1.0
 """Speeds drawn by :func:`draw_step_speeds` are clipped to at least this [km/h]."""

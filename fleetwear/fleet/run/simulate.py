@@ -1,7 +1,7 @@
 """The fleet lifecycle simulation: every wheel of a fleet, mileage step by mileage step.
 
 :func:`run_fleet` draws the fleet, marches its shards step by step (:func:`simulate_tables`)
-and returns a :class:`~fleetwear.fleet.result.FleetResult`; with an ``out_dir`` it writes a
+and returns a :class:`~fleetwear.fleet.run.result.FleetResult`; with an ``out_dir`` it writes a
 resumable run directory. What a step does and a lifecycle row holds: ``docs/outputs.md``;
 the maintenance rules: ``docs/config.md`` ``[maintenance]``; keyed draws and shards:
 ``docs/scale-out.md``; commit, resume and non-finite wheels: ``docs/reliability.md``.
@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from .._version import __version__
-from ..engine.line import DEFAULT_LINE_METHOD, check_line_method
-from ..errors import UserInputError
-from ..io.field import read_field_cases
-from ..io.parquet import full_dictionaries
-from ..io.schema import daily_km_by_wheel
+from ..._version import __version__
+from ...engine.line import DEFAULT_LINE_METHOD, check_line_method
+from ...errors import UserInputError
+from ...io.field import read_field_cases
+from ...io.parquet import full_dictionaries
+from ...io.schema import daily_km_by_wheel
 from . import checkpoint
 from . import shards
-from .config import FleetConfig
+from ..config import FleetConfig
 from .outdir import with_stored_layout
 from .rundir import RunDir
 from .result import FleetResult, FleetSummary, fleet_table
@@ -47,11 +47,11 @@ def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
 
     ``tables`` maps ``lifecycle``, ``events`` and ``profiles`` to :class:`pyarrow.Table`
     (rows in shard then step order). The fleet is split into shards
-    (:func:`fleetwear.fleet.shards.shard_layout`, ``run.shard_wheels`` wheels each); every
+    (:func:`fleetwear.fleet.run.shards.shard_layout`, ``run.shard_wheels`` wheels each); every
     shard runs the whole horizon on its own. With a ``run_dir`` (an existing directory) the
     shards also write their Parquet parts and checkpoints there, continuing from a
     checkpoint where it has one (``resume``). With a Dask ``client`` the shards run as
-    tasks on its workers (:func:`fleetwear.fleet.distributed.run_shards`), else one after the
+    tasks on its workers (:func:`fleetwear.fleet.run.distributed.run_shards`), else one after the
     other here. ``info``: ``{"threads", "steps", "profile_wheels", "shards", "shard_wheels",
     "shard_steps_run"}`` (the last: the steps each shard ran in this process or task, fewer
     after a resume or a retry).
@@ -96,14 +96,14 @@ def _progress(config, progress: bool, total: int):
 def default_field_cases(field_file=None):
     """The field cases of ``field_file`` (default: Dong & Cao 2022, Table 1, shipped with
     the package); None when the file does not exist."""
-    from ..io.field import DEFAULT_FIELD_FILE
+    from ...io.field import DEFAULT_FIELD_FILE
     path = Path(DEFAULT_FIELD_FILE if field_file is None else field_file)
     return read_field_cases(path) if path.is_file() else None
 
 
 def summarise_tables(config: FleetConfig, tables: dict, daily_km=None, field_cases=None,
                      wall_time_s=None) -> dict:
-    """:func:`~fleetwear.fleet.summary.summarise` of a run's tables (pyarrow)."""
+    """:func:`~fleetwear.fleet.run.summary.summarise` of a run's tables (pyarrow)."""
     from .summary import LIFECYCLE_COLUMNS
     lc = tables["lifecycle"].select([*LIFECYCLE_COLUMNS, "status"]).to_pandas()
     ev = tables["events"].to_pandas()
@@ -116,7 +116,7 @@ def summarise_tables(config: FleetConfig, tables: dict, daily_km=None, field_cas
 
 def summarise_run(config: FleetConfig, run_dir, wall_time_s=None, field_file=None) -> dict:
     """The summary of the run directory ``run_dir`` (its tables read; no writing)."""
-    from ..io.parquet import read_table
+    from ...io.parquet import read_table
     run_dir = Path(run_dir)
     tables = {name: read_table(run_dir / f"{name}.parquet") for name in ("lifecycle", "events")}
     daily = None
@@ -188,8 +188,8 @@ def _fingerprint(initial: dict) -> str | None:
 def _write_wheels(out: Path, table: pa.Table, config: FleetConfig) -> None:
     import pyarrow.parquet as pq
 
-    from ..io.atomic import atomic_replace
-    from ..io.schema import columns_metadata
+    from ...io.atomic import atomic_replace
+    from ...io.schema import columns_metadata
     meta = {**config.parquet_metadata(), "fleetwear.version": __version__, **columns_metadata(table.schema)}
     t = table.replace_schema_metadata({k.encode(): str(v).encode() for k, v in meta.items()})
     atomic_replace(out / WHEELS_FILE, lambda tmp: pq.write_table(t, tmp, compression="zstd"))
@@ -216,10 +216,10 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         A tqdm bar on stderr (only when stderr is a terminal).
     resume : bool
         Continue the interrupted run in ``out_dir`` from its checkpoints
-        (:mod:`fleetwear.fleet.checkpoint`); the config must be the one it was started
+        (:mod:`fleetwear.fleet.run.checkpoint`); the config must be the one it was started
         with (``run.threads`` may differ) and the shard layout stays the stored one.
     client : dask.distributed.Client, optional
-        Run the shards as tasks on this cluster (:mod:`fleetwear.fleet.distributed`).
+        Run the shards as tasks on this cluster (:mod:`fleetwear.fleet.run.distributed`).
     field_file : path, optional
         Field cases for the field check (default: Dong & Cao 2022, Table 1).
     check_invariants : bool

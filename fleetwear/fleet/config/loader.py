@@ -1,9 +1,9 @@
 """Loading the fleet config: a TOML file, checked completely when it is loaded.
 
 :func:`load_config` reads a fleet file (see ``docs/config.md`` for every key) and returns
-an immutable :class:`~fleetwear.fleet.schema.FleetConfig`. Every problem raises
+an immutable :class:`~fleetwear.fleet.config.schema.FleetConfig`. Every problem raises
 :class:`UserInputError` whose ``where`` is the full key path. Every default comes from
-:data:`~fleetwear.fleet.defaults.DEFAULTS` through :func:`_get` / :func:`_default`, which
+:data:`~fleetwear.fleet.config.defaults.DEFAULTS` through :func:`_get` / :func:`_default`, which
 record in ``used`` the defaults that are assumptions (``FleetConfig.assumed_defaults_used``).
 
 A file written by :meth:`FleetConfig.to_toml_dict` has a ``[resolved]`` table; in it
@@ -19,8 +19,8 @@ import math
 import tomllib
 from pathlib import Path
 
-from ..errors import UserInputError
-from ..presets import WheelRailParameters, dump_toml, load_preset_file, resolve_preset
+from ...errors import UserInputError
+from ...presets import WheelRailParameters, dump_toml, load_preset_file, resolve_preset
 from .checks import (as_bool, as_list, as_string, as_table, calendar_date, check_keys, integer, nonnegative,
                      number, positive, quoted_key, share_fractions, wheel_diameter)
 from .defaults import (ASSUMED_DEFAULTS, DEFAULTS, MAX_HORIZON_KM, MAX_ORDER, MAX_SEED, MAX_WHEELS,
@@ -160,7 +160,7 @@ def _parse_physics(t: dict, base_dir: Path, used: list, embedded: bool = False) 
             fld = exc.where.split(": ", 1)[-1]
             raise UserInputError(f"physics.overrides.{fld}", exc.value, exc.expected) from None
     feedback = as_bool("physics.contact_feedback", _get(t, "physics.contact_feedback", used))
-    from ..growth.models import GROWTH_MODELS
+    from ...growth.models import GROWTH_MODELS
     model = as_string("physics.growth_model", _get(t, "physics.growth_model", used), nonempty=True)
     if model not in GROWTH_MODELS:
         hint = difflib.get_close_matches(model, GROWTH_MODELS, n=1)

@@ -7,9 +7,9 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from ..engine.line import DEFAULT_LINE_METHOD
-from ..errors import UserInputError
-from ..io import layout
+from ...engine.line import DEFAULT_LINE_METHOD
+from ...errors import UserInputError
+from ...io import layout
 from . import checkpoint, outdir
 
 

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserInputError
-from ..io.atomic import atomic_write_bytes
+from ...errors import UserInputError
+from ...io.atomic import atomic_write_bytes
 
 RUN_FILE = "run.json"
 """The run's metadata: ``complete`` (false until the summary and report are written),
@@ -178,8 +178,8 @@ def load_checkpoint(run_dir, shard: int, wheel_id, fingerprint: str) -> ShardSta
                              "a checkpoint of this run's config (start again with `force`)")
     if not np.array_equal(d["wheel_id"], np.asarray(wheel_id, dtype=np.int32)):
         raise UserInputError(str(path), "a checkpoint of other wheels", "this shard's wheels")
-    from ..growth.march import SubstepMemory
-    from ..growth.window import WheelDynamics
+    from ...growth.march import SubstepMemory
+    from ...growth.window import WheelDynamics
     dyn = WheelDynamics(*(d[f"dynamics.{f}"] for f in WheelDynamics.FIELDS))
     mem = SubstepMemory(*(d[f"memory.{f}"] for f in SubstepMemory.FIELDS))
     parts = json.loads(str(d["parts"])) if "parts" in d else None     # before the record: None

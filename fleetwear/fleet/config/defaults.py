@@ -3,7 +3,7 @@
 :data:`DEFAULTS` maps every key path that has a default to a :class:`Default`: its value, as
 it would be written in TOML (or a function of the values it depends on), and, for a default
 that no checked source supports, why it was chosen. The loader takes every default from it
-(:mod:`fleetwear.fleet.loader`), and :data:`ASSUMED_DEFAULTS` is derived from it.
+(:mod:`fleetwear.fleet.config.loader`), and :data:`ASSUMED_DEFAULTS` is derived from it.
 
 This module imports nothing from :mod:`fleetwear.fleet`, so every fleet module may use it.
 """
@@ -13,8 +13,8 @@ import copy
 from dataclasses import dataclass
 from typing import Any
 
-from ..io.schema import N_ORDER_LEVELS
-from ..presets import DEFAULT_PRESET
+from ...io.schema import N_ORDER_LEVELS
+from ...presets import DEFAULT_PRESET
 
 
 SHARE_TOLERANCE = 1e-6
@@ -86,7 +86,7 @@ def _normal_around(mean: float) -> dict:
 
 
 def _default_growth_model() -> str:
-    from ..growth.models import DEFAULT_GROWTH_MODEL
+    from ...growth.models import DEFAULT_GROWTH_MODEL
     return DEFAULT_GROWTH_MODEL
 
 

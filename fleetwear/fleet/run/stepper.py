@@ -1,9 +1,9 @@
 """One shard of a fleet, mileage step by mileage step (:class:`ShardSimulator`).
 
-A step (see :mod:`fleetwear.fleet.simulate` for what it means physically) is four parts,
+A step (see :mod:`fleetwear.fleet.run.simulate` for what it means physically) is four parts,
 each its own method: :meth:`~ShardSimulator.advance` (speeds drawn, the wheels marched
 through the step by the growth model), :meth:`~ShardSimulator.freeze_nonfinite`,
-:meth:`~ShardSimulator.maintain` (:func:`~fleetwear.fleet.maintenance.plan_maintenance`
+:meth:`~ShardSimulator.maintain` (:func:`~fleetwear.fleet.run.maintenance.plan_maintenance`
 applied) and :meth:`~ShardSimulator.rows` (the step's table rows, a :class:`StepRows`).
 """
 from __future__ import annotations
@@ -12,18 +12,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.batch import WheelBatch
-from ..engine.line import DEFAULT_LINE_METHOD
-from ..growth.march import SubstepMemory
-from ..growth.numerics import GrowthNumerics
-from ..growth.profiles import WheelProfiles
-from ..growth.simulation import WheelSimulation
-from ..growth.window import WheelDynamics
-from ..io.schema import N_ORDER_LEVELS, N_PROFILE_BINS, EventCode
-from ..physics import polygon
+from ...engine.batch import WheelBatch
+from ...engine.line import DEFAULT_LINE_METHOD
+from ...growth.march import SubstepMemory
+from ...growth.numerics import GrowthNumerics
+from ...growth.profiles import WheelProfiles
+from ...growth.simulation import WheelSimulation
+from ...growth.window import WheelDynamics
+from ...io.schema import N_ORDER_LEVELS, N_PROFILE_BINS, EventCode
+from ...physics import polygon
 from . import hooks
 from .checkpoint import ShardState
-from .config import MAX_ORDER, FleetConfig
+from ..config import MAX_ORDER, FleetConfig
 from .maintenance import plan_maintenance
 from .sampling import draw_initial_roughness, draw_maintenance_residuals, draw_step_speeds, sample_fleet
 
@@ -92,7 +92,7 @@ class ShardSimulator:
 
     def initial_state(self) -> ShardState:
         """The drawn diameters with a residual roughness, as if just reprofiled
-        (:func:`~fleetwear.fleet.sampling.draw_initial_roughness`), contact angle 0, no
+        (:func:`~fleetwear.fleet.run.sampling.draw_initial_roughness`), contact angle 0, no
         vibration yet, no distance (the run's step 0)."""
         n = self.wheel_id.size
         diameter_m = 1e-3 * self.sample.diameter_mm.copy()

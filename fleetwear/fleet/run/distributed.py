@@ -1,12 +1,12 @@
 """Run the shards of a fleet as Dask tasks (``fleetwear run`` with ``workers`` or ``scheduler``).
 
-Each shard (:mod:`fleetwear.fleet.shards`) is one task, :func:`_shard_task`: it imports
+Each shard (:mod:`fleetwear.fleet.run.shards`) is one task, :func:`_shard_task`: it imports
 fleetwear in the worker process, initialises Taichi there once (the first task of the
 process does it, with ``run.threads``; :mod:`fleetwear.taichi_runtime`), simulates its wheels over
 the whole horizon and writes its own Parquet parts and checkpoints into the run directory
 (a shared filesystem on a real cluster; none for an in-memory run). The shard's tables
-travel back in its result (:func:`fleetwear.fleet.shards.run_shard`), so the client holds
-the whole run in memory, as :class:`~fleetwear.fleet.result.FleetResult` does.
+travel back in its result (:func:`fleetwear.fleet.run.shards.run_shard`), so the client holds
+the whole run in memory, as :class:`~fleetwear.fleet.run.result.FleetResult` does.
 
 Faults: a task whose worker process dies (killed, out of memory) is given to another
 worker by the scheduler, up to ``distributed.scheduler.allowed-failures`` times
@@ -22,7 +22,7 @@ import logging
 import threading
 import uuid
 
-from ..errors import RunFailed, UserInputError
+from ...errors import RunFailed, UserInputError
 
 ALLOWED_FAILURES = 3
 """Worker deaths a shard's task survives on a cluster started by :func:`connect`."""

@@ -1,7 +1,7 @@
 """The schema of the fleet config: immutable dataclasses, one per section of the TOML file.
 
 Build a :class:`FleetConfig` with :func:`fleetwear.fleet.load_config` or
-:func:`fleetwear.fleet.parse_config` (:mod:`fleetwear.fleet.loader`, which checks every key);
+:func:`fleetwear.fleet.parse_config` (:mod:`fleetwear.fleet.config.loader`, which checks every key);
 see ``docs/config.md`` for the keys. :meth:`FleetConfig.to_toml_dict` writes a resolved config
 back as a complete fleet file, which :func:`fleetwear.fleet.config_from_dict` reads again.
 """
@@ -14,10 +14,10 @@ import math
 import os
 from dataclasses import dataclass, field
 
-from ..errors import UserInputError
-from ..presets import WheelRailParameters
+from ...errors import UserInputError
+from ...presets import WheelRailParameters
 from .checks import integer, positive
-from ..growth.models import DEFAULT_GROWTH_MODEL, growth_model
+from ...growth.models import DEFAULT_GROWTH_MODEL, growth_model
 from .defaults import (DEFAULT_CHECKPOINT_EVERY, DEFAULT_WATCH_LEVEL_DB, DEFAULT_WATCH_SHARE, MAX_HORIZON_KM,
                        MAX_SEED, MAX_WHEELS)
 from .distributions import Distribution
@@ -92,7 +92,7 @@ class MaintenanceSection:
     replacement_diameter_mm: float
     watch_level_db: float = DEFAULT_WATCH_LEVEL_DB
     """Polygon level above which a wheel is watched, under any policy [dB re 1 µm]: the
-    report's watch list and the policy verdict (:mod:`fleetwear.fleet.exposure`)."""
+    report's watch list and the policy verdict (:mod:`fleetwear.fleet.run.exposure`)."""
     watch_share: float = DEFAULT_WATCH_SHARE
     """A policy holds when at most this share of the wheel-km runs above ``watch_level_db``."""
 
@@ -123,7 +123,7 @@ class RunSection:
     checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
     """Steps between checkpoints of a shard (and between its Parquet parts)."""
     shard_wheels: int | None = None
-    """Wheels per shard; None: chosen by the run (``fleetwear.fleet.shards.shard_size``)."""
+    """Wheels per shard; None: chosen by the run (``fleetwear.fleet.run.shards.shard_size``)."""
     start_date: datetime.date | None = None
     """Calendar date of the run's first km; None: the day the run is started (kept in
     ``run.json`` and the summary's ``start_date``)."""
@@ -153,7 +153,7 @@ class FleetConfig:
     source: str = ""
     """Where the text came from (a path or ``"<string>"``)."""
     assumed_defaults_used: tuple[str, ...] = ()
-    """Keys of :data:`~fleetwear.fleet.defaults.ASSUMED_DEFAULTS` that this file left at their
+    """Keys of :data:`~fleetwear.fleet.config.defaults.ASSUMED_DEFAULTS` that this file left at their
     default (for a file written by :meth:`to_toml_dict`: those of the config it was written from)."""
     overrides: tuple[tuple[str, object], ...] = ()
     """Changes made after loading (:meth:`with_overrides`), as (key path, value)."""

@@ -1,5 +1,5 @@
 """The run directory of a fleet run: checking ``out`` / ``resume`` before any work,
-creating it, and removing what a failed run wrote (:func:`fleetwear.fleet.simulate.run_fleet`)."""
+creating it, and removing what a failed run wrote (:func:`fleetwear.fleet.run.simulate.run_fleet`)."""
 from __future__ import annotations
 
 import dataclasses
@@ -7,11 +7,11 @@ import os
 import re
 from pathlib import Path
 
-from ..engine.line import DEFAULT_LINE_METHOD
-from ..errors import UserInputError
-from ..io.paths import check_writable
+from ...engine.line import DEFAULT_LINE_METHOD
+from ...errors import UserInputError
+from ...io.paths import check_writable
 from . import checkpoint
-from .config import FleetConfig
+from ..config import FleetConfig
 
 
 RUN_FILES = ("lifecycle.parquet", "events.parquet", "profiles.parquet", "wheels.parquet",
@@ -88,7 +88,7 @@ def why_not_replaceable(path: Path) -> str | None:
 
 def check_out_dir(out_dir, force: bool = False) -> Path:
     """Raise :class:`UserInputError` unless ``out_dir`` may be written (see
-    :func:`fleetwear.fleet.simulate.run_fleet`): a directory that does not exist yet, or with
+    :func:`fleetwear.fleet.run.simulate.run_fleet`): a directory that does not exist yet, or with
     ``force`` an empty one or an earlier run directory that holds nothing but a run's files."""
     if str(out_dir) == "":
         raise UserInputError("out", "", "a directory name (not empty)")

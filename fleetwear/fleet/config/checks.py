@@ -2,8 +2,8 @@
 :class:`UserInputError` naming the full key path (``where``), e.g.
 ``fleet.wheels: got '100', expected an integer``.
 
-Used by the loader (:mod:`fleetwear.fleet.loader`), the distribution specs
-(:mod:`fleetwear.fleet.distributions`) and the CLI overrides (:meth:`FleetConfig.with_overrides`).
+Used by the loader (:mod:`fleetwear.fleet.config.loader`), the distribution specs
+(:mod:`fleetwear.fleet.config.distributions`) and the CLI overrides (:meth:`FleetConfig.with_overrides`).
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import difflib
 import json
 import math
 
-from ..errors import UserInputError
-from ..physics.wheel import DIAMETER_RANGE_MM
+from ...errors import UserInputError
+from ...physics.wheel import DIAMETER_RANGE_MM
 from .defaults import SHARE_TOLERANCE
 
 

@@ -3,10 +3,10 @@
 :func:`load_config` reads a fleet file and returns an immutable :class:`FleetConfig`; every
 problem raises :class:`~fleetwear.errors.UserInputError` naming the full key path, and
 :data:`ASSUMED_DEFAULTS` lists the unsourced defaults. This module gathers the public names of
-``fleet.schema``, ``defaults``, ``loader``, ``distributions`` and ``checks``. Every key, the
+``schema``, ``defaults``, ``loader``, ``distributions`` and ``checks``. Every key, the
 errors and those modules: ``docs/config.md``.
 """
-from ..physics.wheel import DIAMETER_RANGE_MM
+from ...physics.wheel import DIAMETER_RANGE_MM
 from .defaults import (ASSUMED_DEFAULTS, DEFAULT_CARS_PER_TRAINSET, DEFAULT_CHECKPOINT_EVERY,
                        DEFAULT_ROUTE_NAME, DEFAULT_SPEED_KMH, DEFAULT_WHEELS_PER_CAR, DEFAULTS,
                        MAX_ORDER, OVERRIDE_KEYS, SHARE_TOLERANCE, AssumedDefault,

@@ -2,9 +2,9 @@
 
 A shard runs the whole horizon for its wheels (:func:`run_shard`) and writes its own
 Parquet parts, one per interval of ``run.checkpoint_every`` steps, followed by its
-checkpoint (:mod:`fleetwear.fleet.checkpoint`). Shards share nothing while they run, so
+checkpoint (:mod:`fleetwear.fleet.run.checkpoint`). Shards share nothing while they run, so
 they can run one after the other in one process or as Dask tasks on many
-(:mod:`fleetwear.fleet.distributed`), with the same rows (``docs/scale-out.md``).
+(:mod:`fleetwear.fleet.run.distributed`), with the same rows (``docs/scale-out.md``).
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UserInputError
+from ...errors import UserInputError
 from . import hooks
 from .checkpoint import TABLES
 from .rundir import RunDir
@@ -86,8 +86,8 @@ def _as_written_now(name: str, table):
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    from ..io.parquet import to_table
-    from ..io.schema import LIFECYCLE_SCHEMA
+    from ...io.parquet import to_table
+    from ...io.schema import LIFECYCLE_SCHEMA
     cols = {c: table[c] for c in LIFECYCLE_SCHEMA.names if c in table.column_names}
     order = table["dominant_order"].cast(pa.int16())
     cols["dominant_order"] = pc.if_else(pc.and_(table["self_excited"], pc.greater(order, 0)), order,
@@ -110,13 +110,13 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     every step (a progress bar). ``initial``: measured starting profiles by wheel id
     (:class:`fleetwear.io.measured.Measurement`); the shard takes those of its wheels.
     ``numerics`` (:class:`~fleetwear.growth.numerics.GrowthNumerics`) and ``dt_s`` replace the
-    march's numerics and the engine's step (studies of the numerics, :mod:`fleetwear.fleet.numerics_check`).
+    march's numerics and the engine's step (studies of the numerics, :mod:`fleetwear.fleet.run.numerics_check`).
     """
     import pyarrow as pa
 
-    from ..io.parquet import TableWriter, to_table
-    from ..io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, profiles_schema
-    from ..io.schema import N_PROFILE_BINS
+    from ...io.parquet import TableWriter, to_table
+    from ...io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, profiles_schema
+    from ...io.schema import N_PROFILE_BINS
     from .checkpoint import config_fingerprint
     from .stepper import ShardSimulator, profile_sample_ids
     hooks.maybe_kill(spec.index, "start")

@@ -281,7 +281,7 @@ def summarise(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, config
         basis = {"wheels": 0, "positions": 0, "fitted_in_run": 0, "fully_observed": 0,
                  "fleet_rate_mm_per_100000_km": None, "daily_km_source": None}
 
-    from ..growth.models import growth_model
+    from ...growth.models import growth_model
     return {
         "config_name": config.name,
         "growth_model": config.physics.growth_model,
@@ -322,7 +322,7 @@ def without_nonfinite_wheels(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame
 def write_summary(summary: dict, path) -> Path:
     """Write a summary as strict, indented JSON (NaN/inf become null), to a temporary name
     renamed onto ``path`` (a reader never sees half a file)."""
-    from ..io.atomic import atomic_write_bytes
+    from ...io.atomic import atomic_write_bytes
     path = Path(path)
     text = json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
     atomic_write_bytes(path, text.encode("utf-8"))
@@ -331,7 +331,7 @@ def write_summary(summary: dict, path) -> Path:
 
 def read_summary(path) -> dict:
     """Read ``summary.json``; a file that is not a JSON object is a one-line UserInputError."""
-    from ..errors import UserInputError
+    from ...errors import UserInputError
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..io.schema import EventCode, ReasonCode
-from .config import FleetConfig
+from ...io.schema import EventCode, ReasonCode
+from ..config import FleetConfig
 
 
 @dataclass

@@ -3,7 +3,7 @@ doubled probe move the summary's statistics by more than their own Monte Carlo 9
 
 :func:`check` runs the fleet of a config in memory once with the defaults and once per variant
 of :func:`variants` and returns, per statistic, the defaults' value and 95 % interval
-(:func:`fleetwear.fleet.metrics.summary_intervals`), and per variant its value and whether it
+(:func:`fleetwear.fleet.run.metrics.summary_intervals`), and per variant its value and whether it
 lies inside; per diameter band the modal order and whether it is one of the defaults' modal
 orders. ``docs/wear.md`` §5 quotes it (64 wheels, 100,000 km); ``tests/test_slow_studies.py``
 runs it on a small fleet. Its command line, one JSON object on stdout, is
@@ -16,15 +16,15 @@ import warnings
 
 import numpy as np
 
-#: the statistics checked (the summary's names of fleetwear.fleet.metrics.METRIC_COLUMNS)
+#: the statistics checked (the summary's names of fleetwear.fleet.run.metrics.METRIC_COLUMNS)
 CHECKED = ("reprofilings_per_million_km", "mean_life_km", "polygon_level_mean_db", "polygon_level_p95_db",
            "share_self_excited")
 
 
 def variants() -> dict:
     """name: keyword arguments of :func:`fleet_statistics` (a change that should not matter)."""
-    from ..engine.base import DEFAULT_DT_S
-    from ..growth.numerics import GrowthNumerics
+    from ...engine.base import DEFAULT_DT_S
+    from ...growth.numerics import GrowthNumerics
     base = GrowthNumerics()
     return {
         "dt 1e-4 shorter": {"dt_s": DEFAULT_DT_S * (1.0 - 1e-4)},
@@ -35,9 +35,9 @@ def variants() -> dict:
 
 def fleet_statistics(config, dt_s=None, step_km=None, probe=None) -> tuple[dict, dict, dict]:
     """(metric values, modal order per band, intervals) of one in-memory run of ``config``
-    (:func:`fleetwear.fleet.metrics.fleet_intervals`)."""
-    from ..engine.line import DEFAULT_LINE_METHOD
-    from ..growth.numerics import GrowthNumerics
+    (:func:`fleetwear.fleet.run.metrics.fleet_intervals`)."""
+    from ...engine.line import DEFAULT_LINE_METHOD
+    from ...growth.numerics import GrowthNumerics
     from .metrics import fleet_intervals
     from .shards import run_shard, shard_layout
     if step_km is not None:

@@ -2,10 +2,10 @@
 confidence intervals by a bootstrap over wheels.
 
 :func:`wheel_stats` reduces a run to per-wheel sums (events, wheel-steps, self-excited
-wheel-steps, finite levels, the lives of :func:`fleetwear.fleet.summary.wheel_lives`);
+wheel-steps, finite levels, the lives of :func:`fleetwear.fleet.run.summary.wheel_lives`);
 :func:`metric_values` turns them, each wheel counted ``weights[i]`` times, into the
 metrics of :data:`METRIC_COLUMNS` with the summary's definitions
-(:mod:`fleetwear.fleet.summary`): with every weight 1 they are the summary's values.
+(:mod:`fleetwear.fleet.run.summary`): with every weight 1 they are the summary's values.
 
 A bootstrap resample draws ``n`` wheel positions with replacement from the ``n`` of the run
 (:func:`resample_weights`: fixed seed; a wheel drawn k times counts k times, its events,
@@ -62,7 +62,7 @@ class WheelStats:
     life_km_n: np.ndarray
     life_years_sum: np.ndarray
     life_years_n: np.ndarray
-    km_above: np.ndarray           # km run above the watch level (fleet.exposure)
+    km_above: np.ndarray           # km run above the watch level (fleet.run.exposure)
     step_km: float
     at_distance_sum: np.ndarray    # levels of the rows at exposure.LEVEL_DISTANCE_KM since reprofiling
     at_distance_n: np.ndarray
@@ -122,7 +122,7 @@ def wheel_stats(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame | None, conf
 
 
 def result_stats(result) -> WheelStats | None:
-    """:func:`wheel_stats` of a :class:`~fleetwear.fleet.result.FleetResult` (None when its
+    """:func:`wheel_stats` of a :class:`~fleetwear.fleet.run.result.FleetResult` (None when its
     config does not parse: no interval then)."""
     if result.config is None:
         return None
@@ -184,7 +184,7 @@ def interval(samples, level: float = 0.95) -> tuple[float, float]:
 
 
 def same_fleet(a, b) -> bool:
-    """Whether two :class:`~fleetwear.fleet.result.FleetResult` ran the same sampled fleet
+    """Whether two :class:`~fleetwear.fleet.run.result.FleetResult` ran the same sampled fleet
     (equal :data:`FLEET_KEYS` columns of their ``wheels`` tables): then they are paired."""
     fa, fb = a.fleet, b.fleet
     if fa is None or fb is None or len(fa) != len(fb):

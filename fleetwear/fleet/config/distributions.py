@@ -2,7 +2,7 @@
 their maths: support, mean of the truncated distribution, truncation bounds, and the check
 of a spec against the range its samples must fall in (:func:`parse_distribution`).
 
-Samples are drawn by inverse CDF in :func:`fleetwear.fleet.sampling.distribution_ppf`.
+Samples are drawn by inverse CDF in :func:`fleetwear.fleet.run.sampling.distribution_ppf`.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import difflib
 import math
 from dataclasses import dataclass
 
-from ..errors import UserInputError
+from ...errors import UserInputError
 from .checks import as_list, check_keys, number, positive, share_fractions
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "lognormal", "choice")
