@@ -122,13 +122,13 @@ def closed_loop_rows(params, distance_km=100_000.0, step_km=10_000.0, repeats=3)
     theta = np.zeros(n)
     dynamics = WheelDynamics.cold(n)
     for k in range(steps):
-        batch = WheelBatch.from_values(params, speed_kmh=speeds[k], load_n=loads, damping_ratio=xis,
-                                       diameter_m=profiles.diameter_m.copy())
+        batch = profiles.batch_at_diameters(WheelBatch.from_values(params, speed_kmh=speeds[k], load_n=loads,
+                                                                   damping_ratio=xis))
         advance(engine, params, batch, profiles, theta, np.full(n, step_km), ClosedLoop(), numerics, dynamics,
                 memory=SubstepMemory.empty(n))
     order, amp = polygon.dominant_order(profiles.deviation_m, BAND)
-    batch = WheelBatch.from_values(params, speed_kmh=speeds[-1], load_n=loads, damping_ratio=xis,
-                                   diameter_m=profiles.diameter_m.copy())
+    batch = profiles.batch_at_diameters(WheelBatch.from_values(params, speed_kmh=speeds[-1], load_n=loads,
+                                                               damping_ratio=xis))
     last = growth_window(engine, params, batch, profiles.deviation_m, theta, ClosedLoop(), numerics, dynamics)
     reversal = (wheel.lateral_slip_speed(batch.speed_m_s, params.slip_ratio)
                 / (2 * np.pi * 580.0))                       # Vb/ω at the mode [m]

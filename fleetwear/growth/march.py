@@ -8,7 +8,7 @@ frame. The window, the update, the substeps and the bound: ``docs/wear.md`` §2-
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -207,7 +207,7 @@ def advance(engine, params, batch: WheelBatch, profiles, theta_rad, distance_km,
         act = np.flatnonzero(remaining > 0)
         if act.size == 0:
             return out
-        sub = replace(batch.subset(act), diameter_m=profiles.diameter_m[act].copy())
+        sub = profiles.batch_at_diameters(batch, act)
         dev = profiles.deviation_m[act]
         coeffs = order_coefficients(dev)
         r = coeffs[:, 1:top].copy()             # the update overwrites coeffs; r stays the start

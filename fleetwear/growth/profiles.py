@@ -3,6 +3,7 @@ keyed random roughness a wheel starts from (:func:`initial_roughness`), as if ju
 growth needs a seed. The single-wheel studies and the fleet start their wheels alike from here."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,13 @@ class WheelProfiles:
 
     def copy(self) -> "WheelProfiles":
         return WheelProfiles(self.diameter_m.copy(), self.deviation_m.copy())
+
+    def batch_at_diameters(self, batch, index=None):
+        """The profile owns a wheel's diameter; the engine's :class:`~fleetwear.engine.batch.WheelBatch`
+        carries a copy. ``batch`` (or its wheels ``index``) at these wheels' worn diameters: the
+        one place a batch takes them."""
+        sub = batch if index is None else batch.subset(index)
+        return dataclasses.replace(sub, diameter_m=(self.diameter_m if index is None else self.diameter_m[index]).copy())
 
 
 def roughness_from_phases(amplitude_um, phases_rad, n_bins: int) -> np.ndarray:

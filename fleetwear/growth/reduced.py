@@ -8,7 +8,6 @@ what is not carried: ``docs/wear.md`` §12 (the design measured in §11).
 """
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 
@@ -73,7 +72,7 @@ def advance(tables: ReducedTables, batch, profiles, distance_km, engine=None, su
     :class:`~fleetwear.growth.march.StepOutcome` (no windows)."""
     from .march import StepOutcome, wear_profiles
     n = batch.n_wheels
-    at = dataclasses.replace(batch, diameter_m=profiles.diameter_m.copy())     # the wear moves them
+    at = profiles.batch_at_diameters(batch)     # the wear moves them
     wt = tables.at(at, engine)
     coeffs = order_coefficients(profiles.deviation_m)
     top = MAX_MARCHED_ORDER + 1

@@ -133,9 +133,8 @@ class ShardSimulator:
         km = min(step_km, horizon - step * step_km)
         profiles = WheelProfiles(state.diameter_m, state.deviation_m)   # updated in place
         speed_kmh = draw_step_speeds(config, sample, step)
-        batch = WheelBatch.from_values(params, speed_kmh=speed_kmh, load_n=sample.load_n,
-                                       damping_ratio=sample.damping_ratio,
-                                       diameter_m=profiles.diameter_m)
+        batch = profiles.batch_at_diameters(WheelBatch.from_values(
+            params, speed_kmh=speed_kmh, load_n=sample.load_n, damping_ratio=sample.damping_ratio))
         # the step control keeps what it learnt while the operating point stays (a route at one speed)
         state.memory.valid &= speed_kmh == state.speed_kmh
         state.speed_kmh = np.asarray(speed_kmh, dtype=float).copy()
