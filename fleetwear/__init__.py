@@ -1,16 +1,11 @@
 """fleetwear: fleet-scale prediction of polygonal wear of high-speed train wheels.
 
-The physics follows Dong & Cao (2022), "Polygonal Wear Mechanism of High-Speed Train
-Wheels Based on Lateral Friction Self-Excited Vibration", Machines 10(8), 608,
-doi:10.3390/machines10080608. See ``docs/model.md`` for every departure from the paper.
-
-The public API (:mod:`fleetwear.api`, ``docs/api.md``)::
+Physics after Dong & Cao (2022), Machines 10(8), 608, doi:10.3390/machines10080608 (departures:
+``docs/model.md``). The API (:mod:`fleetwear.api`, ``docs/api.md``), imported on first use::
 
     import fleetwear
     result = fleetwear.run(fleetwear.load_config("configs/crh3-fleet.toml", wheels=64))
     result.lifecycle, result.events, result.summary.to_dict()
-
-Its names are imported on first use, so ``import fleetwear`` stays cheap.
 """
 from ._version import CITATION, __version__  # noqa: F401
 

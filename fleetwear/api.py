@@ -1,22 +1,11 @@
 """The public API: what ``import fleetwear`` offers, and what the CLI is a thin skin over.
 
-Fleet runs::
+Fleet runs (:func:`run`, :func:`load_run`, :func:`report`, :func:`compare`), single-wheel studies
+(:mod:`fleetwear.analysis.studies`, :mod:`fleetwear.analysis.sweeps`); all of it: ``docs/api.md``::
 
-    import fleetwear
-    fleetwear.init(threads=2)                      # optional: Taichi's CPU threads
     cfg = fleetwear.load_config("configs/crh3-fleet.toml", wheels=64, horizon_km=20_000)
-    result = fleetwear.run(cfg)                    # in memory; out="runs/a" also writes a run directory
-    result.lifecycle.groupby("step")["polygon_level_db"].median()
-    result.summary.mean_wheel_life_years
-    fleetwear.report(result, "report.html")
+    result = fleetwear.run(cfg, out="runs/a")      # out=None: in memory only
     again = fleetwear.load_run("runs/a")           # the same FleetResult, from disk
-
-Single-wheel studies (:mod:`fleetwear.analysis.studies`): :func:`stability`, :func:`hopf`,
-:func:`simulate`, :func:`evolve`, :func:`validate`; and those that write files
-(:mod:`fleetwear.analysis.sweeps`): :func:`bifurcation`, :func:`growth_map`, :func:`paper`. Each
-returns a result with ``.to_dict()`` (what ``fleetwear <study>`` prints as JSON).
-
-See ``docs/api.md``.
 """
 from __future__ import annotations
 

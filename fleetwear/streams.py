@@ -1,16 +1,9 @@
 """Counter-based random numbers keyed on (seed, stream, wheel or trainset id, step, ...).
 
 Every random number of a fleet run is a pure function of its key, so a wheel's draws do not
-depend on which shard, worker or batch it is simulated in, nor on the order the wheels are
-visited (``docs/scale-out.md``). A key is a tuple of integers: the run's seed, a stream
-constant naming what is drawn (:data:`STREAMS`), then ids such as the wheel id, the step
-index and the index of the draw within the step (an order of the residual profile).
-
-The generator is the SplitMix64 finaliser (Steele, Lea & Flood 2014, "Fast splittable
-pseudorandom number generators", OOPSLA; the ``mix64`` of Java's ``SplittableRandom``)
-applied in a chain over the key words: ``h = mix(h + GOLDEN * (word + 1))``. It is fully
-vectorised in NumPy (about 20 integer operations per number), so keying every draw costs
-a few milliseconds per step for 10,000 wheels (``docs/scale-out.md`` has the timing).
+depend on its shard, worker or batch. :func:`uniforms` of a stream of :data:`STREAMS`,
+:func:`hash_words` (the SplitMix64 finaliser chained over the key). The keys, the generator and
+its cost: ``docs/scale-out.md``, "Why the rows do not depend on the split".
 """
 from __future__ import annotations
 

@@ -1,24 +1,9 @@
 """The one place that initialises Taichi (``ti.init``), once per process.
 
-Taichi crashes the process (a segfault, not an exception) when ``ti.init`` runs again after
-kernels or fields exist, so every module calls :func:`init` lazily before its first kernel and
-nothing else calls ``ti.init``.
-
-Settings: ``default_fp = f64`` (the dynamics needs double precision), offline cache on (kernels
-compile once per machine), log level warning, and ``fast_math`` **off**: with it on, LLVM fuses
-multiply-adds in the vectorised body of the kernel's lane loop but not in its remainder, so a
-wheel's last bits depended on its lane, and so on which wheels shared its batch (a shard of
-another size gave other rows). Off, every lane rounds alike; it cost nothing measurable
-(603 against 527 wheel-s/s plain, 333 against 327 with a load profile and tapered bins, 4096
-wheels, 2 threads). The CPU thread count comes from the argument, else the environment
-variable ``FLEETWEAR_THREADS``, else all cores.
-
-Console programs (the ``fleetwear`` command, the benchmark's child processes, the ``studies/`` scripts) call
-:func:`console` before they point ``sys.stdout`` at stderr: Taichi decides on import
-(``taichi/lang/shell.py``) that a ``sys.stdout`` other than ``sys.__stdout__`` means a
-graphical shell (Jupyter, IDLE), logs "Graphical python shell detected, using wrapped
-sys.stdout" and buffers kernel ``print`` output in Python. Its banners are Python prints and
-still go where ``sys.stdout`` points.
+:func:`init` runs it lazily before the first kernel (a second ``ti.init`` crashes the process): f64,
+the offline cache on, ``fast_math`` off. :func:`console` comes first in programs that redirect
+``sys.stdout`` (Taichi would take them for a graphical shell). The settings, the threads and why:
+``docs/api.md``, "Taichi".
 """
 from __future__ import annotations
 

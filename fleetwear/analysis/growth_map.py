@@ -1,21 +1,9 @@
-"""Which speeds grow which orders: the growth rate per order over speed × diameter × load ×
-damping (``fleetwear growth-map``), by two derivations, and the lock threshold against Adler's
-estimate.
+"""Which speeds grow which orders: the growth rate per order over speed × diameter × load × damping.
 
-* ``method="closed-loop"``: for every cell a round wheel is simulated first (its creep-force
-  line f1 and vibration), then the wheel with a small probe profile: ``probe_um`` on the orders
-  of one residue class ``m ≡ j (mod groups)`` at a time, so that each order's own response
-  ``G_m = (W_m(probe) − W_m(round)) / δ_m`` is measured with its neighbours ``groups`` orders
-  away (:func:`fleetwear.growth.window.growth_window`).
-* ``method="linear"``: the same gain composed from the model's transfer functions, with no
-  time stepping of the wheel: about steady sliding where it is stable
-  (:func:`fleetwear.physics.loop_gain.wear_loop_gain`), about the limit cycle (harmonic balance
-  and Floquet, :mod:`fleetwear.physics.limit_cycle`) where it is not, with Adler's lock range
-  per µm and the locked line's wear; split into the vertical path alone (lateral perturbation
-  frozen) and what the lateral dynamics add.
-
-The growth rate of order m is ``−Re G_m`` per revolution, reported per 10,000 km; > 0 grows,
-< 0 decays. ``locked`` says whether the probe window's line sat on order m.
+:func:`growth_map` / :func:`growth_maps` (``fleetwear growth-map``) by ``method`` "closed-loop"
+(probe windows) or "linear" (the transfer functions); :func:`lock_threshold_um` against
+:func:`adler_lock_hz`. Both methods, the probe by residue classes and the columns:
+``docs/wear.md`` §10, "The analysis"; the lock threshold: §4.
 """
 from __future__ import annotations
 

@@ -1,16 +1,9 @@
-"""The two derivations of the growth rate side by side: the closed loop's probe windows and the
-linear loop gain from the transfer functions (:mod:`fleetwear.analysis.growth_map`).
+"""The two derivations of the growth rate side by side: the closed loop's probes and the linear gain.
 
-Where both apply (steady sliding stable, the order not locked) they must agree: the growth
-rate ``−Re G`` per 10,000 km within 10 % or 0.2, whichever is larger, and of the same sign
-wherever either exceeds 0.2 in magnitude.
-
-Past the Hopf point the same holds for every order that is not :func:`paired` (a conjugate
-coupling, which no per-order gain describes).
-
-:func:`summary` of :func:`compare` on :data:`CHECK_GRID` (or ``SELF_EXCITED_GRID``, ``QUICK_GRID``)
-is what ``docs/wear.md`` §10 quotes (minutes of CPU). Its command line, one JSON object on
-stdout, is ``studies/linear_check.py``.
+:func:`compare` on :data:`CHECK_GRID` (or ``SELF_EXCITED_GRID``, ``QUICK_GRID``), judged by
+:func:`agreement` and summed up by :func:`summary`; :func:`paired` marks the conjugate-coupled
+orders no per-order gain describes. The criterion and the tables: ``docs/wear.md`` §10, "The two
+derivations agree". Command line: ``studies/linear_check.py``.
 """
 from __future__ import annotations
 

@@ -1,16 +1,9 @@
 """The reduced growth model against the closed loop, wheel by wheel (issue 21 item 3).
 
-Wheels are drawn at operating points of the default fleet's distributions (speeds of both
-routes, diameters 830-920 mm, loads and dampings), off the reduced model's lattice nodes, and
-grown by both models from the same roughness over ``distance_km``, without reprofiling.
-Per step and wheel: the largest order of orders 10-40 and its amplitude. The criteria of issue 21: the same dominant order in >= 95 % of the rows whose
-closed-loop amplitude is > 1 µm, the amplitude error's median <= 10 % and p95 <= 25 %.
-
-:func:`compare` (24 wheels by default) gives the check's rows and figures (``docs/wear.md`` §12),
-:func:`cases` the one-wheel comparison of :data:`CASES`, :func:`seed_spread` (``n_seeds`` 8) the
-closed loop's spread over roughness draws; :func:`plot` plots reduced against closed loop. Minutes:
-the closed loop's march, and the reduced model's cells the first time (cached after). Its command
-line, one JSON object on stdout, is ``studies/model_check.py``.
+:func:`compare` (24 wheels by default, off the lattice nodes) gives the check's rows and figures
+against :data:`CRITERIA`, :func:`cases` the one-wheel comparison of :data:`CASES`,
+:func:`seed_spread` the closed loop's spread over roughness draws, :func:`plot` the figure. The wheels, the criteria and
+the results: ``docs/wear.md`` §12. Command line: ``studies/model_check.py``.
 """
 from __future__ import annotations
 

@@ -1,17 +1,9 @@
-"""What a reduced-order growth model built from the linear analysis must carry (issue 21): the
-closed loop's march of a wheel against two reductions of it, on the same wheel and roughness.
+"""What a reduced growth model must carry (issue 21): the closed loop against two reductions of it.
 
-* ``adler``: each order marched with its linear gain about the limit cycle
-  (:func:`fleetwear.physics.limit_cycle.self_excited_loop_gain`; about steady sliding where that
-  is stable) and, once the order next to f1/f2 is large enough to lock the line (Adler's lock
-  range, :func:`~fleetwear.physics.limit_cycle.lock_range_hz_per_um`), that order by the locked
-  line's wear (:func:`~fleetwear.physics.limit_cycle.locked_gain`); no pairs, no harmonics;
-* ``describing``: the closed loop's own window on a profile of that one order alone, at a grid
-  of amplitudes: the growth of the order as a function of its amplitude (a describing function).
-
-:func:`check` gives both beside the closed loop for one wheel (``docs/wear.md`` §11: ``speed_kmh``
-300, ``diameter_m`` 0.875). Tens of seconds. Its command line, one JSON object on stdout, is
-``studies/reduced_check.py``.
+:func:`check` sets the ``adler`` reduction (:func:`adler_march`: linear gains and Adler's lock) and
+the ``describing`` one (:func:`describing_growth`: the closed loop's window on a single order at a
+grid of amplitudes) beside the closed loop, on one wheel and roughness. The reductions and what
+they show: ``docs/wear.md`` §11. Command line: ``studies/reduced_check.py``.
 """
 from __future__ import annotations
 

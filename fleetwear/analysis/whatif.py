@@ -1,19 +1,9 @@
-"""The what-if table of ``docs/wear.md`` §10: growth rate and amplitude against damping, load and
-speed spread, each with its mechanism, from both derivations.
+"""The what-if table: growth rate and amplitude against damping, load and speed spread, with mechanisms.
 
-* The **growth rate** of the fastest order in 10–40 [e-foldings per 10,000 km] comes from the
-  linear method (:mod:`fleetwear.analysis.growth_map`), with its parts: the vertical path alone,
-  what the lateral dynamics add, and whether the cell is self-excited. A speed spread averages
-  the rate over the speeds a wheel runs at, step by step (the mean of ``−Re G_m`` over a normal
-  speed distribution, Gauss–Hermite; alternating routes: the mean over the routes), the
-  Bellette–Meehan reading of speed variation.
-* The **amplitude after 100,000 km** comes from the closed loop (:func:`closed_loop_rows`): the same
-  wheel (wheel 0's roughness) through 10 steps of 10,000 km, with a speed drawn per step for the
-  spread rows (three speed sequences, their mean); beside it the lateral vibration at the end
-  against the creep-reversal displacement ``Vb/ω``, the saturation mechanism.
-
-:func:`linear_rows` takes about a minute, :func:`closed_loop_rows` minutes. Its command line, one JSON
-object on stdout, is ``studies/whatif.py``.
+:func:`linear_rows` gives the growth rate of the fastest order in 10–40 by the linear method, with
+its parts; :func:`closed_loop_rows` the closed loop's amplitude after 100,000 km and the lateral
+vibration against ``Vb/ω``. The set-up, the table and its reading: ``docs/wear.md`` §10, "What-if:
+damping, load, speed spread". Command line: ``studies/whatif.py``.
 """
 from __future__ import annotations
 

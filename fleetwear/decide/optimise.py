@@ -1,16 +1,9 @@
-"""Search the maintenance policy (``fleetwear optimise``): minimise the cost of a space file's
-``[cost]`` subject to its ``[constraints]``, each trial a fleet run.
+"""Search the maintenance policy (``fleetwear optimise``), each trial a fleet run.
 
-Every trial's config keeps the run's seed, so every policy meets the same wheels, speeds and
-residual roughness (common random numbers: the draws are keyed on the seed and the wheel,
-:mod:`fleetwear.streams`). The search is a well-kept optimiser, never a hand-written one:
-
-* ``tpe`` – Optuna's TPE sampler, seeded (``search.seed``), the constraints given to each
-  trial (``Trial.set_constraint``); with a Dask client, trials are asked in batches of the cluster's workers
-  and run in parallel there;
-* ``scipy`` – for one parameter, ``scipy.optimize.minimize_scalar`` (bounded), with the
-  constraints as a penalty; sequential by nature;
-* ``auto`` (default) – ``scipy`` for one parameter, ``tpe`` for more.
+:func:`optimise_policy` / :func:`search` minimise a space file's ``[cost]`` subject to its
+``[constraints]``, with common random numbers (every trial keeps the seed), by Optuna's TPE or
+``scipy.optimize.minimize_scalar``; :func:`best_config` and :func:`trials_table` give the result.
+The methods and the files: ``docs/optimise.md``, "Policy search".
 """
 from __future__ import annotations
 

@@ -1,24 +1,10 @@
 """The scheme of :mod:`fleetwear.engine.scheme` in Numba: the peer a user would write instead.
 
-:class:`NumbaPeer` is a twin of the engines' plain dynamics window (what ``make bench``'s
-``"dynamics"`` section times): the same five sub-steps, the same per-wheel coefficients
-(:func:`~fleetwear.engine.scheme.prepare`) and step, the same min/max tracking of x over the
-third and the last quarter for the amplitude, with the dynamic load (kd ≠ 0) but no angle bins,
-no load profile and no histories. It is written the way Numba is meant to be used:
-``@njit(parallel=True, fastmath=True)``, ``prange`` over wheels, the wheel's state in scalars,
-exp and log from LLVM's intrinsics. Two layouts: ``lanes=1``, one wheel per ``prange``
-iteration with the time loop inside (the plain twin: one long dependency chain per core);
-``lanes=L``, blocks of L wheels with the loop over the block inside the time loop (the
-Taichi kernel's layout: LLVM interleaves and partly vectorises the wheels; without Intel's
-SVML, which pip's llvmlite lacks, each vector exp or log is still scalar libm calls; the block's
-state is one ``(8, L)`` array, rows :data:`LANE_ROWS`). The kernels take the per-wheel
-coefficients as one ``(17, n)`` array (rows :data:`PARAM_ROWS`: the Taichi kernel's, less its
-angle and profile rows) and the shared floats as one tuple (:data:`COEFFICIENTS`). Both agree
-with :class:`~fleetwear.engine.numpy_reference.NumpyEngine` to ~1e-14 (fastmath only reorders
-roundings). It is for the benchmark and its tests only.
-
-Numba is imported lazily (on the first :meth:`NumbaPeer.run`), so that importing
-:mod:`fleetwear.engine` never needs it; it is in the ``bench`` and ``test`` extras.
+:class:`NumbaPeer` twins the engines' plain dynamics window in two layouts (``lanes=1``: one wheel
+per ``prange``; ``lanes=L``: blocks as the Taichi kernel), on the rows :data:`PARAM_ROWS`,
+:data:`LANE_ROWS` and :data:`COEFFICIENTS`; for the benchmark and its tests only. Numba is imported
+lazily (the ``bench`` and ``test`` extras). What it does and leaves out: ``docs/numerics.md``, "The
+Numba peer"; what it measures: ``docs/performance.md``.
 """
 from __future__ import annotations
 

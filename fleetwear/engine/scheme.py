@@ -1,22 +1,9 @@
 """Coefficients of the time-stepping scheme shared by the Taichi and NumPy engines.
 
-The scheme (derived in ``docs/numerics.md``) advances one step of ``dt`` as follows:
-
-1. predict the velocity at mid-step, ``v½ = Φ(dt/2)·(x, v) + Γ(dt/2)·F_prev``: the exact
-   oscillator response with the creep force held at the previous step's average;
-2. freeze the creep speed ``Vr = V sinψ − v½`` and the load ``Fz(t + dt/2)`` over the step;
-3. integrate the bristle exactly: with ``a = σ|Vr|/g`` and ``zss = sign(Vr) g/σ``,
-   ``z ← zss + (z − zss) e^(−a dt)``, whose step average is ``zss + (z − zss) φ1(a dt)`` with
-   ``φ1(y) = (1 − e^(−y))/y``;
-4. the step-averaged force ``F = σ0 z̄ + σ1 (z_new − z)/dt + σ2 Vr``;
-5. propagate the oscillator exactly under that constant force: ``(x, v) ← Φ(dt)(x, v) + Γ(dt) F``.
-
-It is second order, one evaluation of the friction law (one log and three exp) per step, and
-unconditionally stable in the bristle (any a·dt).
-
-References
-----------
-.. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
+:func:`prepare` gives every wheel's :class:`SchemeCoefficients` for a step ``dt``,
+:func:`oscillator_propagator` the exact oscillator step Φ, Γ. The scheme (Dong & Cao 2022,
+doi:10.3390/machines10080608, eqs. 13-15): five sub-steps, second order, one log and three exp
+per step, stable in the bristle for any a·dt; derived in ``docs/numerics.md`` §2.
 """
 from __future__ import annotations
 

@@ -1,25 +1,9 @@
 """The fleet dynamics engine: the scheme of :mod:`fleetwear.engine.scheme` in one Taichi kernel.
 
-One kernel launch advances every wheel over a whole window. The wheel loop is the outer,
-parallel loop; inside it a block of ``lanes`` wheels runs the time loop with its state in
-registers / the stack, and the step is written per lane in a loop over the block that LLVM
-vectorises (``interleave`` independent copies per iteration hide the latency of the long
-dependency chain of one step). The exp and log are inlined polynomials (range reduction,
-minimax coefficients, Estrin evaluation; relative error ≤ 5e-15 for the arguments of the step,
-see ``tests/test_engine.py``) so that they vectorise too; libm calls would not. Results are
-written once, at the end of the window.
-
-Compile-time switches (``ti.template``) cost nothing when off: the dynamic load (kd ≠ 0), the
-wheel's dynamic load profile ΔFz(θ) in Fz, the wear measure binned by wheel angle (|Fτ| or the
-frictional work, each step plain or Hann-weighted), and each recorded history.
-
-The kernel is in :mod:`fleetwear.engine.taichi_kernels`, its exp, log and Stribeck curve in
-:mod:`fleetwear.engine.taichi_math`; this module is the host side (:class:`TaichiEngine`).
-The engine never initialises Taichi: :func:`fleetwear.init` (:func:`fleetwear.taichi_runtime.init`)
-must have run in the process, and :func:`default_engine` is the helper of the entry points
-that do both.
-
-See ``docs/numerics.md`` (scheme) and ``docs/performance.md`` (what each optimisation bought).
+:class:`TaichiEngine` is the host side (the kernel: :mod:`fleetwear.engine.taichi_kernels`, its
+math: :mod:`fleetwear.engine.taichi_math`); it never initialises Taichi, :func:`default_engine`
+does both. The scheme and its compile-time switches: ``docs/numerics.md`` §2; how the kernel is
+built and what each optimisation bought: ``docs/performance.md``.
 """
 
 import math

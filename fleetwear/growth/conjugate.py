@@ -1,22 +1,9 @@
 """The R-linear part of the march: an order's wear that follows the conjugate of its partner.
 
-A limit cycle locked to order N wears the product of its line with the profile, so order a
-receives ``W_a ∝ r_N conj(r_{N−a})``: a term in the *conjugate* of the partner order
-``N − a``, which no complex gain per order can represent (``docs/wear.md`` §4). The lock also
-turns order N's phase and amplitude apart, a term in ``conj(r_N)``. The march therefore carries,
-per order, ``W = G r + H conj(r_p) + S`` with p = N − a for the orders 1..N−1 of a locked wheel
-and p = N for order N (``H = 0`` elsewhere). Two probes a quarter period apart, δ and iδ, separate
-the two: ``G δ = (ΔW₁ − iΔW₂)/2`` and ``H conj(δ_p) = (ΔW₁ + iΔW₂)/2``; the orders below N, N and
-above N are probed apart (:data:`PROBE_GROUPS`).
-
-H follows the locked line, whose phase follows r_N: it turns by ``−Ω n`` (``−2Ω n`` for N itself),
-``Ω = Im(W_N / r_N)`` per revolution (:func:`line_spin`). A pair (a, b = N − a; a = b for
-a = N/2 and for N) then obeys, in the frame ``r = u e^(−iΩn/2)`` that turns with its H,
-``d/dn [u_a, conj u_b] = −A [u_a, conj u_b] − [σ_a, conj σ_b]`` with
-``A = [[G_a − iΩ/2, H_a], [conj H_b, conj(G_b − iΩ/2)]]`` and the rest σ turning against it,
-marched exactly by the matrix exponential of the augmented 4 × 4 system (:func:`update_pairs`).
-Complex products and quotients are explicit ufunc calls: an operator on a temporary of
->= 256 KiB is computed in place by numpy, which rounds apart (``docs/wear.md`` §4).
+A locked wheel's wear is ``W = G r + H conj(r_p) + S``: :func:`two_probe_gains` and
+:func:`grouped_gains` separate G and H from two probes a quarter period apart (:data:`PROBE_GROUPS`),
+:func:`line_spin` turns H with the line, :func:`update_pairs` marches each pair exactly. The
+equations: ``docs/wear.md`` §4, "The R-linear march, in equations"; why: "The pairs, resolved".
 """
 from __future__ import annotations
 

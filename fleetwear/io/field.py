@@ -1,23 +1,8 @@
 """Field cases: observed polygon orders of wheels in service.
 
-A field file is a CSV with one row per observed case and the columns of
-:data:`FIELD_COLUMNS` (more columns are kept as they are)::
-
-    case,train,speed_kmh,diameter_mm,order_low,order_high,frequency_hz,source
-    crh3-915,CRH3,300,915,20,20,580.1,"Dong & Cao 2022 Machines 10 608, Table 1"
-
-* ``speed_kmh``  train speed V [km/h], > 0
-* ``diameter_mm``  wheel diameter D [mm], 600-1300
-* ``order_low``, ``order_high``  observed polygon order range N [-], positive integers,
-  low <= high (equal for a single order)
-* ``frequency_hz``  observed vibration / passing frequency f1 = N V / (π D) [Hz]
-  (Dong & Cao 2022, eqs. 4-5); may be empty
-* ``case`` (unique, not empty), ``train``, ``source``: text
-
-:data:`DEFAULT_FIELD_FILE` (``fleetwear/data/dong_cao_2022_table1.csv``, shipped with the
-package; ``data/field/dong_cao_2022_table1.csv`` in a source checkout links to it) holds
-Table 1 of Dong & Cao (2022), Machines 10, 608 (CRH3 at 300 km/h, three diameters over the
-wheel's life).
+:func:`read_field_cases` reads a field CSV with the columns of :data:`FIELD_COLUMNS`;
+:data:`DEFAULT_FIELD_FILE` is Table 1 of Dong & Cao (2022), Machines 10, 608, shipped with the
+package. The columns, their units and checks: ``docs/measurements.md``, "Field cases".
 """
 import csv
 import math

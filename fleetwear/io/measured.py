@@ -1,18 +1,9 @@
 """Measured out-of-roundness of wheels (wayside systems, underfloor-lathe lasers), as CSV.
 
-Two forms, one row per wheel, campaign and sample (``docs/measurements.md``):
-
-* **angle form** – ``wheel_id, measured_at, distance_km, diameter_mm, angle_deg,
-  radius_deviation_um``: the radius deviation r(θ) − r̄ [µm] at wheel angles θ [deg];
-* **order form** – ``wheel_id, measured_at, distance_km, diameter_mm, order, amplitude_um,
-  phase_deg``: r(θ) − r̄ = Σ A_n cos(n θ + φ_n) [µm].
-
-``measured_at`` is a date (ISO, ``2026-03-14``); ``distance_km`` the wheel's mileage at the
-measurement [km]; ``diameter_mm`` its mean diameter [mm]. :func:`read_measurements` checks a
-file (one line naming the file, the row and the column for every problem) and
-:func:`on_model_grid` resamples each measured profile onto the model's angle grid: a least-
-squares Fourier series up to the order the samples resolve, so a pure order-n profile stays
-order n with its amplitude.
+:func:`read_measurements` checks a file in the angle or the order form (one line naming the file,
+row and column for every problem); :func:`on_model_grid` resamples each profile onto the model's
+angle grid (a least-squares Fourier series). The forms, the resampling and the checks:
+``docs/measurements.md``.
 """
 from __future__ import annotations
 

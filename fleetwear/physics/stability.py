@@ -1,17 +1,10 @@
 """Linear stability of steady sliding and its Hopf points (Dong & Cao 2022, eqs. 22-31).
 
-The paper's Jacobian (eqs. 25-26) is not dimensionally consistent; this module uses the
-linearisation derived in ``docs/model.md`` and checked against finite differences:
+:func:`steady_sliding` (eq. 23 of [1]_), :func:`jacobian` (the paper's eqs. 25-26 are not
+dimensionally consistent), :func:`characteristic_coefficients` and :func:`hurwitz_determinant`
+(eqs. 27-30), :func:`analyse`, :func:`hopf_points`. The linearisation, checked against finite
+differences: ``docs/model.md`` §2-3.
 
-    d = Vb g′(Vb) / g(Vb)        [-]   (negative on the Stribeck slope)
-    a = σ Vb / g(Vb)             [1/s] (bristle relaxation rate)
-
-    J = [[0,      1,                     0           ],
-         [−ks/m,  −(cs + σ1 d + σ2)/m,   (σ0 − σ1 a)/m],
-         [0,      −d,                    −a          ]]
-
-References
-----------
 .. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
 """
 from dataclasses import dataclass

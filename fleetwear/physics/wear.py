@@ -1,17 +1,8 @@
 """Wear-work model of the tread round the wheel (Dong & Cao 2022, eqs. 1-3).
 
-The wheel keeps a circumferential radius profile r(θ) on K equally spaced angles in the
-wheel-fixed frame. Each pass of angle θ through the contact removes ``Δr(θ)``, so
-``R(θ) = R(θ − 2π) − Δr(θ)`` (eq. 3). Two laws for Δr (``wear_law`` of the preset):
+:func:`wear_depth_per_pass` ("force" law, eq. 2 of [1]_), :func:`work_wear_depth_per_pass` ("work",
+eq. 1), :func:`apply_wear` (eq. 3); the two laws and Kw: ``docs/wear.md`` §1 and §6.
 
-* ``"force"``: ``Δr = Kw |Fτ| / (ρ b)``, eq. 2 as the paper prints and uses it;
-* ``"work"``: ``Δr = Kw |Fτ| (|Vr| / Vb) / (ρ b)``, the frictional work of eq. 1
-  (``Pw = τ s``, stress times creep speed) per pass, normalised by the steady creep speed
-  Vb = V sin ψ so that both laws share Kw (Tγ with γ = Vr/V; the limit cycle swings Vr by
-  up to ±90 % about Vb, so the two laws put the wear at different phases).
-
-References
-----------
 .. [1] Dong, Y.; Cao, S. Machines 2022, 10, 608, doi:10.3390/machines10080608.
 .. [2] Hou et al., Railway Sciences 2022: mean radial tread wear of about 0.05-0.06 mm per
    10,000 km on Chinese high-speed lines (the target of :func:`calibrate_wear_coefficient`).

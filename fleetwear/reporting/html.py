@@ -1,16 +1,9 @@
 """The run report: one self-contained HTML page per run directory.
 
-:func:`build_report` writes ``run_dir/report.html``, in this order: how much of the wheel
-life the run observed and how far the mean life is extrapolated (a box at the top), the
-worklist of wheels due for reprofiling (:mod:`fleetwear.reporting.worklist`, also as
-``worklist.csv``), the workshop load per month and the material per cut
-(:mod:`fleetwear.reporting.workshop`), the summary table (``summary.json``), the field
-check, the dominant orders per diameter band (a heat map, the counts in a collapsible
-block), five figures (:mod:`fleetwear.plots.fleet`), the config's ``[assumptions]``
-labels, the run's provenance (config name, fleetwear version, seed, overrides) and, in
-collapsible blocks, the config's TOML text and the raw summary JSON. Figures are embedded
-as base64 PNG ``data:`` URIs and the CSS is inline: the file has no external links, scripts
-or fonts, and can be mailed or archived as it is (the worklist CSV is inside it too).
+:func:`build_report` writes ``run_dir/report.html``, :func:`write_report` the same page of a
+:class:`~fleetwear.fleet.run.result.FleetResult`, :func:`render_report` the HTML string; figures
+are base64 PNG ``data:`` URIs and the CSS inline, so the page has no external links. Its sections,
+in order: ``docs/outputs.md``, "The run report".
 """
 from __future__ import annotations
 

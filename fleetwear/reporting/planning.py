@@ -1,17 +1,8 @@
-"""What a workshop plans with, at the top of the run report: the run's calendar dates, the
-watch list and the verdict on the policy (:func:`plan_section`).
+"""What a workshop plans with: the run's calendar dates, the watch list and the verdict on the policy.
 
-* **Dates.** The run starts on ``run.start_date`` (the summary's ``start_date``: the config's,
-  else the day the run was started). A wheel position reaches the run's end after
-  ``horizon_km / daily_km`` days, so a worklist row due in ``due_in_km`` is due on
-  ``start + (horizon_km + due_in_km) / daily_km`` (its trainset's daily km).
-* **Watch list** (:func:`watch_list`): every wheel whose polygon level at its last step is above
-  ``maintenance.watch_level_db``, under any policy, with the km and the date at which its
-  policy reprofiles it (the worklist's ``due_in_km`` with no horizon; none where no policy
-  ever acts on it, an interval-free fleet whose level does not reach the threshold).
-* **Verdict** (:func:`policy_verdict`): the share of the wheel-km run above the watch level
-  (:mod:`fleetwear.fleet.run.exposure`) against ``maintenance.watch_share``: the policy holds the
-  polygons below the watch level when the share is at most that.
+:func:`plan_section` is the run report's first screen, from :func:`end_dates`, :func:`watch_list`
+(:data:`WATCH_COLUMNS`) and :func:`policy_verdict`. The dates, who is on the watch list, and the
+verdict against ``maintenance.watch_share``: ``docs/outputs.md``, "Dates, watch list and verdict".
 """
 from __future__ import annotations
 

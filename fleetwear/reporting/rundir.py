@@ -1,16 +1,9 @@
 """Read a run directory (written by ``fleetwear run``).
 
 :func:`read_run_dir` returns the :class:`~fleetwear.fleet.run.result.FleetResult` of the run, the
-object :func:`fleetwear.run` returned. Files: ``lifecycle.parquet`` (required),
-``events.parquet``, ``profiles.parquet``, ``wheels.parquet`` and ``summary.json`` (each
-optional here: a missing events file means no events, a missing summary is recomputed with
-:func:`fleetwear.fleet.run.summary.summarise`). The tables are
-partitioned datasets (``lifecycle.parquet/shard=K/part-S.parquet``) as ``fleetwear run``
-writes them, or single Parquet files; both read the same
-(:func:`fleetwear.io.parquet.read_table`). ``run.json`` says whether the run is complete;
-an incomplete (interrupted) run is refused, and so is a complete one whose files are not those
-its ``run.json`` recorded (:meth:`fleetwear.fleet.run.rundir.RunDir.check_readable`). Missing, truncated or foreign
-Parquet files are a one-line :class:`~fleetwear.errors.UserInputError`.
+object :func:`fleetwear.run` returned; :func:`report_view` gives the report's :class:`RunData` of
+one. Which files are required, what is recomputed and what is refused: ``docs/outputs.md``,
+"Reading a run directory back".
 """
 from __future__ import annotations
 

@@ -1,21 +1,8 @@
 """The maintenance worklist of a run: the wheels to reprofile soon, at the end of the run.
 
-A wheel is on the list (:func:`worklist`) when, at its last step,
-
-* its highest level over ``maintenance.threshold_orders`` (the level the threshold policy
-  compares, :func:`fleetwear.fleet.run.maintenance.plan_maintenance`) is above
-  ``maintenance.threshold_db`` (due now, ``due_in_km = 0``), or that level, growing at its
-  rate over the last step of the current reprofiling cycle, reaches the threshold within
-  ``due_within_km`` (an estimate);
-* or, with a reprofiling interval, ``maintenance.interval_km`` minus the wheel's
-  ``distance_since_reprofile_km`` is at most ``due_within_km``.
-
-The rows of the lifecycle table are the state after the step's maintenance, so a wheel the
-threshold policy reprofiled in the last step is below the threshold there. Rows are sorted
-by urgency: ``due_in_km``, then the level, highest first. ``expected_action`` is
-``replace`` where the diameter minus the run's mean reprofiling cut (else twice
-``maintenance.cut_margin_mm``) would reach ``fleet.scrap_diameter_mm``. Wheels whose state
-went non-finite are left out, as in the summary.
+:func:`final_state` gives each wheel's last row, :func:`worklist` the wheels due (by level,
+threshold or interval within ``due_within_km``, sorted by urgency), :func:`worklist_csv_text`
+``worklist.csv``. Who is on the list and why: ``docs/outputs.md``, "The worklist".
 """
 from __future__ import annotations
 

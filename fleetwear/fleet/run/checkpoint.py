@@ -1,26 +1,10 @@
 """Run state on disk: ``run.json`` (the run's own metadata) and per-shard checkpoints.
 
-A run directory holds, while it runs and after it is interrupted::
-
-    run.json                          {"complete": false, ...}: see RUN_FILE
-    checkpoints/shard-00003.npz       the state of shard 3 after its last committed part
-    lifecycle.parquet/shard=3/part-000010.parquet       steps 10 .. 10+K-1 of shard 3
-    events.parquet/...  profiles.parquet/...            the same layout
-
-A shard's checkpoint is the **commit point** of its parts: it is written (to a temporary
-name, then ``os.replace``) after the three part files of an interval of
-``run.checkpoint_every`` steps have been renamed into place, and it records
-``next_step``, the first step not yet committed. Parts that start at or after
-``next_step`` are leftovers of an interrupted interval; a resumed shard deletes them and
-writes them again (the same names, the same rows). So whatever instant a run is killed
-at, resuming it gives exactly the rows of an uninterrupted run.
-
-What a checkpoint holds (one ``.npz`` per shard): the wheels' diameters and radius
-deviations, their contact angles and lateral vibration states (a window starts where the
-wheel's last one ended: :func:`fleetwear.growth.march.advance`), total distance and
-distance since reprofiling, the non-finite flags and ``next_step``. Nothing else is
-needed: the random numbers are keyed on (seed, wheel, step) (:mod:`fleetwear.streams`),
-so the RNG state *is* the step index.
+:data:`RUN_FILE` (:func:`write_run_info`, :func:`read_run_info`); :func:`save_checkpoint` and
+:func:`load_checkpoint` of a :class:`ShardState`, the commit point of its parts, so a killed run
+resumes to exactly the rows of an uninterrupted one. The layout: ``docs/scale-out.md``, "Output
+layout"; the commit, what a checkpoint holds and the checks: ``docs/reliability.md``, "How a run
+commits its work".
 """
 from __future__ import annotations
 

@@ -1,19 +1,9 @@
 """Run the shards of a fleet as Dask tasks (``fleetwear run`` with ``workers`` or ``scheduler``).
 
-Each shard (:mod:`fleetwear.fleet.run.shards`) is one task, :func:`_shard_task`: it imports
-fleetwear in the worker process, initialises Taichi there once (the first task of the
-process does it, with ``run.threads``; :mod:`fleetwear.taichi_runtime`), simulates its wheels over
-the whole horizon and writes its own Parquet parts and checkpoints into the run directory
-(a shared filesystem on a real cluster; none for an in-memory run). The shard's tables
-travel back in its result (:func:`fleetwear.fleet.run.shards.run_shard`), so the client holds
-the whole run in memory, as :class:`~fleetwear.fleet.run.result.FleetResult` does.
-
-Faults: a task whose worker process dies (killed, out of memory) is given to another
-worker by the scheduler, up to ``distributed.scheduler.allowed-failures`` times
-(:data:`ALLOWED_FAILURES` on a cluster we start); the shard then continues from its last
-checkpoint, so the output is the same as without the fault. When the scheduler gives up
-(``KilledWorker``) or a task raises, the run stops with :class:`ShardFailed`, and the run
-directory stays resumable (``resume``).
+:func:`connect` gives a client, :func:`run_shards` runs one task per shard (:func:`_shard_task`);
+a shard whose worker dies is retried from its checkpoint (:data:`ALLOWED_FAILURES`), and a run the
+scheduler gives up on stops with :class:`ShardFailed`, resumable. Tasks, workers and faults:
+``docs/scale-out.md``, "Running on a real cluster"; ``docs/reliability.md``.
 """
 from __future__ import annotations
 

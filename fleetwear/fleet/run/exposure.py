@@ -1,16 +1,9 @@
-"""How long wheels run with a polygon above a level, and the level at a given distance since
-reprofiling: two measures of a maintenance policy that do not grow with the run's horizon.
+"""How long wheels run with a polygon above a level, and the level at a distance since reprofiling.
 
-The lifecycle rows hold the state at the end of each step *after* its maintenance, so the
-level a wheel ran with over step ``s`` goes from its row of step ``s − 1`` (after that step's
-maintenance) to its level at the end of step ``s`` *before* maintenance: the row's own level,
-or the events table's ``polygon_level_db`` (the level before the cut) where the wheel was
-reprofiled or replaced at the end of the step. Between the two the level is taken linear in
-dB over the step's km, as an exponentially growing or decaying polygon is. The first step of
-a run starts at its own end level (the level before the run is not in the tables).
-
-Both measures use ``polygon_level_db``: the level of the profile's largest order in 10..40
-(:mod:`fleetwear.io.schema`), the same in both tables.
+:func:`polygon_exposure` gives the summary's two measures that do not grow with the horizon, from
+:func:`step_levels` (a step's level, linear in dB from its start to its end before maintenance),
+:func:`row_km_above` and :func:`at_distance`. How a step's level is read from the tables:
+``docs/outputs.md``, "Polygon exposure".
 """
 from __future__ import annotations
 

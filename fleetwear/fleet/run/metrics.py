@@ -1,21 +1,9 @@
-"""The fleet metrics, computed per wheel position once, and their Monte Carlo
-confidence intervals by a bootstrap over wheels.
+"""The fleet metrics, computed per wheel position once, and their bootstrap confidence intervals.
 
-:func:`wheel_stats` reduces a run to per-wheel sums (events, wheel-steps, self-excited
-wheel-steps, finite levels, the lives of :func:`fleetwear.fleet.run.summary.wheel_lives`);
-:func:`metric_values` turns them, each wheel counted ``weights[i]`` times, into the
-metrics of :data:`METRIC_COLUMNS` with the summary's definitions
-(:mod:`fleetwear.fleet.run.summary`): with every weight 1 they are the summary's values.
-
-A bootstrap resample draws ``n`` wheel positions with replacement from the ``n`` of the run
-(:func:`resample_weights`: fixed seed; a wheel drawn k times counts k times, its events,
-rows and lives included) and recomputes the metrics. The 2.5 and 97.5 percentiles of the
-resamples are the 95 % interval. Two runs of the same sampled fleet (the same wheel
-positions with the same draws, as runs of configs that differ only in maintenance or
-physics are) are resampled with the **same** draws (a paired bootstrap); others
-independently. The lives' extrapolation rates are kept per position (a position without
-its own rate keeps the whole run's), so the interval is over the sampled fleet, not over
-the extrapolation.
+:func:`wheel_stats` reduces a run to per-wheel sums, :func:`metric_values` turns them (weighted)
+into :data:`METRIC_COLUMNS`, :func:`resample_weights` and :func:`bootstrap` resample them (paired
+for runs of the same fleet, :func:`same_fleet`), :func:`summary_intervals` gives
+``confidence_95``. The bootstrap: ``docs/outputs.md``, "Confidence intervals".
 """
 from __future__ import annotations
 

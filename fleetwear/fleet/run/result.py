@@ -1,17 +1,9 @@
-"""What a fleet run gives back: :class:`FleetResult` (the tables, the sampled fleet, the
-summary and the config) and its :class:`FleetSummary`.
+"""What a fleet run gives back: :class:`FleetResult` and its :class:`FleetSummary`.
 
-:func:`fleetwear.run` returns one, and :func:`fleetwear.load_run` reads the same object back
-from a run directory, so a notebook, the CLI and the report all work on one thing::
-
-    result = fleetwear.run(config)
-    result.lifecycle            # pandas.DataFrame, one row per wheel and step
-    result.summary.mean_wheel_life_years
-    result.summary.to_dict()    # what summary.json holds
-
-The tables are kept as :class:`pyarrow.Table` (:attr:`FleetResult.tables`, the schemas of
-:mod:`fleetwear.io.schema`); the ``lifecycle``, ``events``, ``profiles`` and ``fleet``
-properties convert them to pandas once and cache the frame.
+:func:`fleetwear.run` returns one and :func:`fleetwear.load_run` reads the same object back from a
+run directory: the tables as :class:`pyarrow.Table` (:attr:`FleetResult.tables`), their pandas
+views (``lifecycle``, ``events``, ``profiles``, ``fleet``), the sampled fleet, the summary and the
+config. Its use: ``docs/api.md``, "A fleet run in a notebook"; the columns: ``docs/outputs.md``.
 """
 from __future__ import annotations
 

@@ -1,25 +1,11 @@
 """Monte Carlo sampling of a fleet from per-wheel and per-trainset random streams.
 
 Every draw is keyed on ``(run.seed, what is drawn, wheel or trainset id, step, ...)``
-through the counter-based generator of :mod:`fleetwear.streams`, and turned into a
-sample of its distribution by the inverse CDF (:func:`distribution_ppf`). A wheel's
-random numbers therefore depend only on the seed and its ids, never on the shard, the
-worker or the other wheels simulated with it: a fleet split into any shards gives the
-same rows (``docs/scale-out.md``).
-
-Levels of the draws:
-
-* **per trainset**: the route (trainsets are apportioned to routes by
-  ``operation.route_shares``, largest remainder, and the routes are dealt to the
-  trainsets in the order of one keyed uniform per trainset), the daily mileage and, each
-  step, the speed (a whole train runs at one speed; keyed on (trainset, step));
-* **per wheel**: the initial diameter, the static load (scaled to the car's mean when
-  ``fleet.car_load_n`` is given) and the damping ratio; each step, the residual roughness
-  of a wheel that is reprofiled or replaced (its rms, keyed on (wheel, step), and one
-  phase per order, keyed on (wheel, step, order)).
-
-The trainset-level draws are made for the whole fleet (a few thousand trainsets even for
-250,000 wheels) whatever wheels are asked for, so they are shard-independent too.
+(:mod:`fleetwear.streams`) and turned into a sample by the inverse CDF (:func:`distribution_ppf`),
+so a wheel's draws never depend on its shard. :func:`sample_fleet`, :func:`draw_step_speeds`,
+:func:`draw_maintenance_residuals`, :func:`draw_initial_roughness`. What is drawn per trainset and
+per wheel: ``docs/config.md``, "Sampling"; why the rows do not depend on the split:
+``docs/scale-out.md``.
 """
 from __future__ import annotations
 
