@@ -2,8 +2,8 @@
 
 Usage: ``.venv/bin/python studies/kernel_ab.py [COMMIT]`` (default 3d34eaa, the 34-argument
 kernel before issue 23). The earlier ``taichi_kernels.py`` and ``taichi_engine.py`` are read
-with ``git show`` and loaded beside today's (as two temporary modules of ``fleetwear.engine``,
-removed at exit). Prints one JSON object: the switch combinations whose results are bitwise
+with ``git show`` into a scratch directory and loaded beside today's as two modules of
+``fleetwear.engine`` (nothing is written into the package). Prints one JSON object: the switch combinations whose results are bitwise
 equal (all of them, or the first that is not), and the time ratio today/earlier (best of 5,
 alternating, 2 threads) at 64, 1024 and 4096 wheels for the plain window, 256 angle bins, and
 the load profile with 256 bins and Hann weights. ``docs/performance.md`` quotes it.
@@ -18,20 +18,26 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-ENGINE = ROOT / "fleetwear" / "engine"
-PREVIOUS = {"_previous_kernels.py": "taichi_kernels.py", "_previous_engine.py": "taichi_engine.py"}
+PREVIOUS = {"_previous_kernels": "taichi_kernels.py", "_previous_engine": "taichi_engine.py"}
 
 
-def load_previous(commit: str):
-    """The earlier engine class, from ``commit``'s files written beside today's."""
-    for mine, theirs in PREVIOUS.items():
+def load_previous(commit: str, where: Path):
+    """The earlier engine class: ``commit``'s two files, written into the scratch directory
+    ``where`` (never into the package) and loaded as modules of ``fleetwear.engine``, so that
+    their relative imports reach today's scheme and math."""
+    import importlib.util
+    for name, theirs in PREVIOUS.items():
         text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:fleetwear/engine/{theirs}"],
                               capture_output=True, text=True, check=True).stdout
         text = (text.replace("from .taichi_kernels import", "from ._previous_kernels import")
                 .replace("from .. import _taichi", "from .. import taichi_runtime as _taichi"))
-        (ENGINE / mine).write_text(text)
-    from fleetwear.engine import _previous_engine
-    return _previous_engine.TaichiEngine
+        path = where / f"{name}.py"
+        path.write_text(text)
+        spec = importlib.util.spec_from_file_location(f"fleetwear.engine.{name}", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module          # before it runs: the engine imports the kernels
+        spec.loader.exec_module(module)
+    return sys.modules["fleetwear.engine._previous_engine"].TaichiEngine
 
 
 def cases(n, rng):
@@ -61,15 +67,14 @@ def same(a, b) -> bool:
 
 def main(commit="3d34eaa") -> dict:
     import fleetwear
-    from fleetwear import taichi_runtime
     from fleetwear.bench.common import timed_fleet
     from fleetwear.engine.batch import EngineState, WheelBatch
     from fleetwear.engine.taichi_engine import TaichiEngine
     from fleetwear.presets import load_preset
-    taichi_runtime.console()
     fleetwear.init(threads=2)
-    try:
-        Previous = load_previous(commit)
+    import tempfile
+    with tempfile.TemporaryDirectory() as scratch:   # kept until the kernels have compiled and run
+        Previous = load_previous(commit, Path(scratch))
         p = load_preset("dong-cao-2022-calibrated")
         new, old = TaichiEngine(p), Previous(p)
         rng = np.random.default_rng(1)
@@ -103,13 +108,13 @@ def main(commit="3d34eaa") -> dict:
                 ratios[f"{name}_{wheels}"] = round(best["new"] / best["old"], 3)
         return {"commit": commit, "combinations": checked, "bitwise_equal": first_unequal is None,
                 "first_unequal": first_unequal, "time_ratio_today_over_commit": ratios}
-    finally:
-        for mine in PREVIOUS:
-            (ENGINE / mine).unlink(missing_ok=True)
 
 
 if __name__ == "__main__":
     import contextlib
+
+    from fleetwear import taichi_runtime
+    taichi_runtime.console()                      # before stdout points at stderr
     with contextlib.redirect_stdout(sys.stderr):
         out = main(*sys.argv[1:2])
     print(json.dumps(out))
