@@ -190,8 +190,8 @@ def compare(results, path=None, *, field_file=None, force: bool = False):
     """Compare runs (:class:`FleetResult` objects or run directories): returns the table
     (pandas, one row per run) and writes the HTML page to ``path`` when given (a file there that
     fleetwear did not write is replaced only with ``force``)."""
-    from .io.paths import check_replaceable
     from .reporting.compare import compare_runs
+    from .reporting.html import check_page_target
     from .reporting.rundir import DEFAULT_FIELD_FILE
     results = list(results)
     dirs = [Path(r).resolve() if isinstance(r, (str, Path)) else (r.run_dir and Path(r.run_dir).resolve())
@@ -203,11 +203,11 @@ def compare(results, path=None, *, field_file=None, force: bool = False):
         warnings.warn(f"compare: {same} is given twice: a run compared with itself, every difference is 0",
                       UserWarning, stacklevel=2)
     if path is not None:
-        check_replaceable(path, "path", force)
+        check_page_target(path, "path", force)
     table, text = compare_runs(results, field_file=DEFAULT_FIELD_FILE if field_file is None else field_file)
     if path is not None:
-        from .io.atomic import atomic_replace
-        atomic_replace(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+        from .io.paths import write_page
+        write_page(path, text)
     return table
 
 

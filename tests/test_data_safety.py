@@ -68,9 +68,10 @@ def test_force_walks_the_whole_tree_it_would_remove(tmp_path, cfg, good_run, cap
     """A user's file anywhere under a run directory, or a hidden .tmp that is not the run's own,
     keeps --force from replacing it; the run's own files alone do not."""
     import shutil
-    from fleetwear.fleet.run.outdir import foreign_entries
+    from fleetwear.fleet.run.rundir import RunDir
     copy = tmp_path / "run"
     shutil.copytree(good_run, copy)
+    foreign_entries = lambda d: RunDir(d).foreign_entries()  # noqa: E731
     assert foreign_entries(copy) == []
     target = copy / where
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -263,3 +264,169 @@ def test_resume_of_an_undamaged_run_completes(interrupted, tmp_path, good_run):
     shutil.copytree(interrupted / "run", out)
     assert main(["run", str(interrupted / "safety.toml"), "--out", str(out), "--resume", "--no-progress"]) == 0
     assert_same_rows(good_run, out)
+
+
+# -- trust by content (issue 31): records, replacement, pages, one writer, JSON errors -------------
+
+def _copy(src, dst):
+    import shutil
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _one_line(rc, err, *needles, code=2):
+    lines = [ln for ln in err.splitlines() if ln.startswith("fleetwear ")]
+    assert rc == code and len(lines) == 1 and "Traceback" not in err, err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def test_a_directory_without_a_complete_run_json_is_not_a_run(tmp_path, good_run, capsys):
+    """No run.json, or one of the format before hashes: refused by report and load_run, with the
+    way on; nothing is written."""
+    bare = _copy(good_run, tmp_path / "bare")
+    (bare / "run.json").unlink()
+    before = digest(bare)
+    _one_line(main(["report", str(bare)]), capsys.readouterr().err, "run.json", "fleetwear run")
+    with pytest.raises(UserInputError, match="run.json"):
+        fleetwear.load_run(bare)
+    old = _copy(good_run, tmp_path / "old")
+    info = json.loads((old / "run.json").read_text())
+    info.update(format=1, files={k: v["bytes"] for k, v in info["files"].items()})
+    (old / "run.json").write_text(json.dumps(info))
+    _one_line(main(["report", str(old)]), capsys.readouterr().err, "format 2", "sha256")
+    assert digest(bare) == before
+
+
+def test_force_replaces_only_files_the_run_wrote_by_content(tmp_path, cfg, good_run, capsys):
+    """A user's file that carries a part's name, or an edited report, is not the run's: --force
+    refuses, names it, and removes nothing."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from fleetwear.io.layout import dataset_files
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    mine = _copy(good_run, tmp_path / "mine")
+    part = dataset_files(mine / "lifecycle.parquet")[0]
+    pq.write_table(pa.table({"my_measurements": [1.0, 2.0]}), part)
+    before = digest(mine)
+    rc = main(["run", str(toml), "--out", str(mine), "--force", "--no-progress"])
+    _one_line(rc, capsys.readouterr().err, "part-000000.parquet", "changed since")
+    assert digest(mine) == before
+    edited = _copy(good_run, tmp_path / "edited")
+    page = edited / "report.html"
+    page.write_text(page.read_text().replace("</body>", "<p>my notes</p></body>"))
+    rc = main(["run", str(toml), "--out", str(edited), "--force", "--no-progress"])
+    _one_line(rc, capsys.readouterr().err, "report.html")
+    assert "my notes" in page.read_text()
+    assert [p.name for p in tmp_path.iterdir() if ".replaced-" in p.name] == []
+
+
+def test_resume_removes_only_the_runs_own_leftovers(interrupted, tmp_path, good_run, capsys):
+    """--resume deletes the parts after the checkpoint and their temporaries, by content; a user's
+    dotfile in a shard folder stays, and a user's file with a later part's name stops it."""
+    from fleet_cases import assert_same_rows
+    out = _copy(interrupted / "run", tmp_path / "run")
+    shard = out / "lifecycle.parquet" / "shard=0"
+    note = shard / ".my-notes"
+    note.write_text("mine")
+    fake = shard / "part-000005.parquet"
+    fake.write_bytes(b"not a part")
+    rc = main(["run", str(interrupted / "safety.toml"), "--out", str(out), "--resume", "--no-progress"])
+    _one_line(rc, capsys.readouterr().err, str(fake), "did not write")
+    assert fake.read_bytes() == b"not a part" and note.read_text() == "mine"
+    fake.unlink()
+    assert main(["run", str(interrupted / "safety.toml"), "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert note.read_text() == "mine"
+    note.unlink()
+    assert_same_rows(good_run, out)
+
+
+def test_an_interrupted_replacement_is_restored_or_said(tmp_path, cfg, good_run, monkeypatch, capsys):
+    """A --force killed after it set the old run aside: the next command puts it back when --out is
+    gone; while the new run is incomplete, its messages say where the old one is, and --force again
+    replaces it with the old run set aside (not a second copy)."""
+    out = tmp_path / "run"
+    aside = _copy(good_run, tmp_path / ".run.replaced-0badc0de")
+    before = digest(aside)
+    with pytest.warns(UserWarning, match="restored"):
+        fleetwear.load_run(out)
+    assert digest(out) == before and not aside.exists()
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+
+    def stop(step, wheel_id, profiles):
+        if step == 1:
+            raise KeyboardInterrupt()
+    monkeypatch.setattr(hooks, "STEP_HOOK", stop)
+    assert main(["run", str(toml), "--out", str(out), "--force", "--no-progress"]) == 130
+    monkeypatch.setattr(hooks, "STEP_HOOK", None)
+    capsys.readouterr()
+    _one_line(main(["report", str(out)]), capsys.readouterr().err, "incomplete", ".run.replaced-")
+    assert main(["run", str(toml), "--out", str(out), "--force", "--no-progress"]) == 0
+    assert "set aside again" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "safety.toml"]
+
+
+def test_an_edited_page_is_kept(tmp_path, good_run, capsys):
+    """report replaces report.html only while it is byte for byte what fleetwear wrote; compare
+    never writes over a run's own report, even with --force."""
+    run = _copy(good_run, tmp_path / "run")
+    page = run / "report.html"
+    assert main(["report", str(run)]) == 0                     # as written: replaced
+    page.write_text(page.read_text().replace("</body>", "<p>my notes</p></body>"))
+    capsys.readouterr()
+    _one_line(main(["report", str(run)]), capsys.readouterr().err, "report.html", "--force")
+    assert "my notes" in page.read_text()
+    for extra in ([], ["--force"]):
+        rc = main(["compare", str(good_run), str(run), "--out", str(good_run / "report.html"), *extra])
+        _one_line(rc, capsys.readouterr().err, "own report.html")
+    assert main(["report", str(run), "--force"]) == 0
+    assert "my notes" not in page.read_text()
+    fleetwear.load_run(run)                                    # its record follows the new page
+
+
+def test_one_writer_per_run_directory(tmp_path, cfg, good_run, interrupted, capsys):
+    """While a process holds a run directory's lock, run --force, --resume and report into it are
+    refused (exit 2) with the holder's process id; once it is gone (killed), they go on."""
+    import subprocess
+    import sys
+    run = _copy(good_run, tmp_path / "run")
+    half = _copy(interrupted / "run", tmp_path / "half")
+    code = ("import sys, time\nfrom fleetwear.fleet.run.rundir import RunDir\n"
+            "for d in sys.argv[1:]:\n    RunDir(d).lock()\nprint('locked', flush=True)\ntime.sleep(120)\n")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(run), str(half)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        toml = tmp_path / "safety.toml"
+        toml.write_text(cfg.toml_text)
+        needle = f"process {holder.pid}"
+        _one_line(main(["run", str(toml), "--out", str(run), "--force", "--no-progress"]),
+                  capsys.readouterr().err, needle)
+        _one_line(main(["report", str(run)]), capsys.readouterr().err, needle)
+        _one_line(main(["run", str(interrupted / "safety.toml"), "--out", str(half), "--resume", "--no-progress"]),
+                  capsys.readouterr().err, needle)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert main(["report", str(run)]) == 0                     # a dead holder's lock file is no lock
+    assert not (run / ".fleetwear.lock").exists()
+
+
+def test_json_errors_are_one_json_object(tmp_path, capsys):
+    """With --json a failure prints one object on stdout (error, parameter, got, expected), exit 2:
+    a bad value, an argument error, a missing file."""
+    cases = [(["evolve", "--json", "--speed-kmh", "300", "--distance-km", "1e12"], "--distance-km", 1e12),
+             (["run", "--json", str(tmp_path / "c.toml"), "--wheels", "many"], "--wheels", "many"),
+             (["run", str(tmp_path / "missing.toml"), "--json"], "config file", str(tmp_path / "missing.toml"))]
+    for argv, parameter, got in cases:
+        try:
+            rc = main(argv)
+        except SystemExit as exc:          # argparse's errors exit from inside the parser
+            rc = exc.code
+        out, err = capsys.readouterr()
+        obj = json.loads(out)
+        assert rc == 2 and set(obj) == {"error", "parameter", "got", "expected"}, (out, err)
+        assert obj["parameter"] == parameter and obj["got"] == got and obj["expected"], obj
+        assert obj["error"] in err

@@ -20,6 +20,7 @@ from fleetwear.cli.main import main
 from fleetwear.fleet import parse_config
 from fleetwear.fleet.run import simulate as sim
 from fleetwear.fleet.run import hooks
+from fleetwear.fleet.run.rundir import RunDir
 from fleetwear.io.layout import dataset_files
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,29 +133,50 @@ def copy_of(reference, tmp_path):
     return make
 
 
-def unrecorded(run_dir):
-    """``run_dir`` as a run from before run.json recorded its files."""
-    info = json.loads((run_dir / "run.json").read_text())
-    info.pop("files")
-    (run_dir / "run.json").write_text(json.dumps(info))
+def rerecorded(run_dir):
+    """``run_dir`` with its damaged files recorded in run.json as the run's own (as if written so):
+    the readers' own checks of each file are what is left to catch them."""
+    from fleetwear.io.digest import file_record
+    d = RunDir(run_dir)
+    info = d.info()
+    info["files"] = {**{k: v for k, v in d.record(info).items() if (run_dir / k).is_file()},
+                     **{rel: file_record(p) for rel, p in d.data_files().items()}}
+    d.write_info(info)
     return run_dir
 
 
-@pytest.mark.parametrize("damage", ["part deleted", "wheels.parquet deleted", "part added", "summary cut"])
+@pytest.mark.parametrize("damage", ["part deleted", "wheels.parquet deleted", "part added", "summary cut",
+                                    "part edited, same size", "summary edited, same size", "part of another shard"])
 def test_a_damaged_complete_run_is_never_read_as_whole(copy_of, capsys, damage):
-    """run.json records every file of a complete run with its size; load_run, report and
-    compare refuse a run whose files are not those, naming the file."""
-    run = copy_of(damage.replace(" ", "-"))
+    """run.json records every file of a complete run with its size and sha256; load_run, report and
+    compare refuse a run whose files are not those, naming the file: an edit that keeps the size,
+    and a part of the run put in another's place, are caught by the hash."""
+    run = copy_of(damage.replace(" ", "-").replace(",", ""))
     parts = dataset_files(run / "lifecycle.parquet")
     target = {"part deleted": parts[-1], "wheels.parquet deleted": run / "wheels.parquet",
-              "part added": parts[0].with_name("part-999999.parquet"), "summary cut": run / "summary.json"}[damage]
+              "part added": parts[0].with_name("part-999999.parquet"), "summary cut": run / "summary.json",
+              "part edited, same size": parts[0], "summary edited, same size": run / "summary.json",
+              "part of another shard": parts[0]}[damage]
     if damage == "part added":
         shutil.copy(parts[0], target)
     elif damage == "summary cut":
         target.write_text(target.read_text()[:100])
+    elif damage == "part edited, same size":
+        data = bytearray(target.read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        target.write_bytes(bytes(data))
+    elif damage == "summary edited, same size":
+        text = target.read_text()
+        i = next(i for i, c in enumerate(text) if c.isdigit())
+        target.write_text(text[:i] + str((int(text[i]) + 1) % 10) + text[i + 1:])
+    elif damage == "part of another shard":
+        other = dataset_files(run / "events.parquet")
+        target = other[0]
+        shutil.copy(other[-1], target)
     else:
         target.unlink()
-    needle = {"part added": "did not record", "summary cut": "bytes the run wrote"}.get(damage, "missing")
+    needle = {"part added": "did not record", "summary cut": "bytes the run wrote"}.get(
+        damage, "sha256" if "edited" in damage else "the run wrote" if "another" in damage else "missing")
     one_line_error(*cli(["report", run], capsys), str(target), needle, "--force")
     with pytest.raises(fleetwear.errors.UserInputError, match="damaged run directory"):
         fleetwear.load_run(run)
@@ -170,24 +192,27 @@ def test_bad_files_give_one_line_and_exit_2(copy_of, reference, tmp_path, capsys
     part.write_bytes(data[:len(data) // 2])
     one_line_error(*cli(["report", cut], capsys), str(part), "damaged run directory", "--force")
     one_line_error(*cli(["compare", reference, cut, "--out", html], capsys), str(part))
-    # the same in a run from before run.json recorded its files: the reader finds it
-    unrecorded(cut)
+    # the same with a record that matches the damaged file: the reader finds it
+    rerecorded(cut)
     one_line_error(*cli(["report", cut], capsys), str(part), "truncated or corrupt")
     # a foreign Parquet file: valid, but without fleetwear metadata
-    foreign = unrecorded(copy_of("foreign"))
+    foreign = copy_of("foreign")
     part = dataset_files(foreign / "events.parquet")[0]
     pq.write_table(pa.table({"x": [1, 2]}), part)
+    rerecorded(foreign)
     one_line_error(*cli(["report", foreign], capsys), str(part), "without fleetwear metadata")
     # fleetwear metadata but not our columns
-    wrong = unrecorded(copy_of("wrong"))
+    wrong = copy_of("wrong")
     part = dataset_files(wrong / "lifecycle.parquet")[0]
     meta = pq.read_metadata(part).metadata
     pq.write_table(pa.table({"wheel_id": [1]}).replace_schema_metadata(meta), part)
+    rerecorded(wrong)
     one_line_error(*cli(["compare", reference, wrong, "--out", html], capsys), "without the columns")
     # a dataset directory with no parts at all
-    empty = unrecorded(copy_of("empty"))
+    empty = copy_of("empty")
     shutil.rmtree(empty / "lifecycle.parquet")
     (empty / "lifecycle.parquet").mkdir()
+    rerecorded(empty)
     one_line_error(*cli(["report", empty], capsys), "shard=*/part-*.parquet")
     assert not html.exists()
 
@@ -211,7 +236,7 @@ def test_bad_run_options_write_nothing(base, tmp_path, capsys):
     from fleetwear.fleet import load_config
     from fleetwear.fleet.run.checkpoint import config_fingerprint
     (early / "run.json").write_text(json.dumps({
-        "complete": False, "config_fingerprint": config_fingerprint(load_config(cfg)),
+        "format": 2, "complete": False, "config_fingerprint": config_fingerprint(load_config(cfg)),
         "line_method": sim.DEFAULT_LINE_METHOD, "shard_wheels": N_WHEELS}))
     one_line_error(*cli(["run", cfg, "--out", early, "--resume"], capsys), "first one", "--force")
 

@@ -21,7 +21,7 @@ from fleetwear.errors import UserInputError
 from fleetwear.fleet import load_config, parse_config
 from fleetwear.fleet.run import simulate as sim
 from fleetwear.fleet.run.maintenance import plan_maintenance
-from fleetwear.fleet.run.outdir import RUN_FILES
+from fleetwear.fleet.run.rundir import RUN_FILES
 from fleetwear.fleet.run.stepper import profile_sample_ids
 from fleetwear.fleet.run.summary import SUMMARY_KEYS
 from fleetwear.io.layout import dataset_files
@@ -411,7 +411,7 @@ def test_one_wheel_fleet_run_agrees_with_evolve(tmp_path, calibrated):
         speeds_kmh = [300.0]
         speed_sd_kmh = 0.0
         [maintenance]
-        interval_km = 1e9
+        interval_km = 1e8
         residual_roughness_um = {dist = "fixed", value = 1.0}
         [physics]
         growth_model = "closed-loop"

@@ -213,9 +213,10 @@ def test_pandas_and_the_summary_get_nan_for_the_nulls(run_dir):
 
 
 def test_an_older_run_directory_still_reads(run_dir, tmp_path):
-    """A run from before: zero-padded ``shard=00000`` directories, ``frequency_hz`` NaN and
-    ``dominant_order`` an order where not self-excited, both non-nullable. fleetwear reads it
-    in shard-number order and resumes it with today's nulls."""
+    """Tables of a run from before: zero-padded ``shard=00000`` directories, ``frequency_hz`` NaN
+    and ``dominant_order`` an order where not self-excited, both non-nullable. fleetwear reads them
+    in shard-number order and resumes them with today's nulls (recorded in a run.json of today's
+    format: one without the files' sha256 is refused, tests/test_data_safety.py)."""
     import shutil
 
     import pyarrow as pa
@@ -226,9 +227,6 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     from fleetwear.fleet.run.shards import _read_committed
     old = tmp_path / "old"
     shutil.copytree(run_dir, old)
-    info = json.loads((old / "run.json").read_text())
-    info.pop("files")                     # a run from before run.json recorded its files
-    (old / "run.json").write_text(json.dumps(info))
     for name in DATASETS:
         for d in sorted((old / f"{name}.parquet").iterdir()):
             d.rename(d.with_name(f"shard={int(d.name.split('=')[1]):05d}"))
@@ -245,6 +243,10 @@ def test_an_older_run_directory_still_reads(run_dir, tmp_path):
     assert was["wheel_id"].equals(new["wheel_id"]) and was["step"].equals(new["step"])
     assert was["frequency_hz"].null_count == 0 and not was.schema.field("dominant_order").nullable
     (old / "summary.json").unlink()                       # recomputed from the old tables
+    from fleetwear.io.digest import file_record
+    info = json.loads((old / "run.json").read_text())
+    info["files"] = {rel: file_record(p) for rel, p in RunDir(old).data_files().items()}
+    (old / "run.json").write_text(json.dumps(info))
     r = fleetwear.load_run(old)
     assert r.summary["dominant_order_by_diameter_band"] == fleetwear.load_run(run_dir).summary[
         "dominant_order_by_diameter_band"]

@@ -127,7 +127,22 @@ def write_run(run_dir, cfg, field_cases=None, with_summary=True, **kw):
         ev_df = pd.read_parquet(run_dir / "events.parquet")
         write_summary(summarise(lc_df, ev_df, cfg, field_cases, wall_time_s=1.5),
                       run_dir / "summary.json")
-    return run_dir
+    return record_run(run_dir, cfg)
+
+
+def record_run(run_dir, cfg):
+    """Record the files of the synthetic run directory ``run_dir`` in its run.json as a complete
+    run's (as ``fleetwear run`` does at its end: size and sha256 of each); again after a file is added."""
+    from fleetwear.fleet.run import checkpoint
+    from fleetwear.fleet.run.rundir import RunDir
+    d = RunDir(run_dir)
+    info = d.info() or {"format": checkpoint.RUN_FORMAT, "complete": False, "config_name": cfg.name,
+                        "config_fingerprint": checkpoint.config_fingerprint(cfg), "wheels": cfg.fleet.wheels,
+                        "steps": cfg.run.n_steps, "shard_wheels": cfg.fleet.wheels, "line_method": "refined",
+                        "overrides": dict(cfg.overrides), "replaces": None}
+    d.write_info(info)
+    d.mark_complete(info)
+    return Path(run_dir)
 
 
 def frames(lc, events):

@@ -19,7 +19,7 @@ from fleetwear.fleet.run.metrics import metric_values, result_stats
 from fleetwear.reporting.sections import life_sentence
 from fleetwear.reporting.workshop import MONTH_DAYS, cut_stats, monthly_load
 from fleetwear.reporting.worklist import WORKLIST_COLUMNS, final_state, worklist
-from test_report import FIELD, N_STEPS, N_WHEELS, ROOT, STEP_KM, write_run
+from test_report import FIELD, N_STEPS, N_WHEELS, ROOT, STEP_KM, record_run, write_run
 
 DUE_KM = 20000.0
 
@@ -33,7 +33,7 @@ def cfg():
 def with_fleet(run_dir, cfg):
     """A synthetic run directory with the sampled fleet (wheels.parquet) of ``cfg``."""
     pq.write_table(fleet_table(cfg, sample_fleet(cfg)), run_dir / "wheels.parquet")
-    return run_dir
+    return record_run(run_dir, cfg)
 
 
 @pytest.fixture(scope="module")
@@ -118,12 +118,11 @@ def test_worklist_rows_and_csv(result, tmp_path):
 
 
 def test_a_run_directory_gets_its_worklist_csv_and_only_that(tmp_path, cfg):
-    """worklist.csv is one of a run directory's own files (fleet.run.outdir.RUN_FILES): its
+    """worklist.csv is one of a run directory's own files (fleet.run.rundir.RUN_FILES): its
     report.html writes it; another page there keeps the CSV inside itself."""
-    from fleetwear.fleet.run.outdir import RUN_FILES
+    from fleetwear.fleet.run.rundir import RUN_FILES
     assert "worklist.csv" in RUN_FILES
     run = with_fleet(write_run(tmp_path / "run", cfg), cfg)
-    (run / "run.json").write_text('{"complete": true}', encoding="utf-8")
     page = write_report(read_run_dir(run), run / "report.html").read_text(encoding="utf-8")
     assert (run / "worklist.csv").is_file() and 'href="worklist.csv"' in page
     other = write_report(read_run_dir(run), run / "other.html").read_text(encoding="utf-8")

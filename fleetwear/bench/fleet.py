@@ -49,6 +49,9 @@ cfg = fleetwear.load_config(raw, wheels=a["wheels"], horizon_km=a["horizon_km"],
 t["config"] = time.time()
 result = fleetwear.run(cfg, out=a["out"], progress=False, write_report=False)
 t["run"] = time.time()
+from fleetwear.fleet.run.rundir import RunDir   # what load_run, report and compare check first
+checked = RunDir(a["out"]).check_readable()
+t["verify"] = time.time()
 if a["report"]:
     fleetwear.report(result, a["out"] + "/report.html")
 t["report"] = time.time()
@@ -57,7 +60,8 @@ info = {{"growth_model": cfg.physics.growth_model, "shards": result.info.get("sh
         "threads": result.info.get("threads"), "tables": result.info.get("tables"),
         "audit_wall_s": (result.summary.get("audit") or {{}}).get("wall_s"),
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "rows": result.tables["lifecycle"].num_rows}}
+        "rows": result.tables["lifecycle"].num_rows,
+        "run_dir_mib": sum(p.stat().st_size for p in checked.data_files().values()) / 2**20}}
 print({CHILD_MARK!r} + json.dumps({{"t": t, "steps": steps, "info": info}}), flush=True)
 """
 
@@ -76,7 +80,7 @@ def _child(args: dict, env=None, timeout_s=600) -> dict:
     parts = {"python_start": t["start"], "import": t["import"] - t["start"],
              "taichi_init": t["taichi_init"] - t["import"], "config": t["config"] - t["taichi_init"],
              "first_step": first - t["config"], "later_steps": later, "tables_and_summary": t["run"] - marks[-1],
-             "report": t["report"] - t["run"], "exit": exit_s - t["report"]}
+             "verify": t["verify"] - t["run"], "report": t["report"] - t["verify"], "exit": exit_s - t["report"]}
     if not args["report"]:
         parts["exit"] += parts.pop("report")
     res = {"seconds_to_first_step": rounded(first, 3), "wall_s": rounded(exit_s, 3),

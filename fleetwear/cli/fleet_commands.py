@@ -130,7 +130,9 @@ def cmd_run(args):
                              "(this machine's CPUs; a bigger cluster: --scheduler)")
     hours = estimated_hours(cfg, args.workers)
     if hours > MAX_ESTIMATE_H and not args.yes:
-        raise UserInputError("--wheels/--horizon-km", f"{cfg.fleet.wheels} wheels x {cfg.run.n_steps} steps",
+        given = args.wheels is not None or args.horizon_km is not None     # else the config set the size
+        raise UserInputError("--wheels/--horizon-km" if given else "fleet.wheels/run.horizon_km",
+                             f"{cfg.fleet.wheels} wheels x {cfg.run.n_steps} steps",
                              f"a run of at most {MAX_ESTIMATE_H:g} h here (estimated {hours:,.0f} h at "
                              f"{CPU_S_PER_WHEEL_STEP:g} CPU-s per wheel-step); pass --yes to run it anyway")
     # before any work (run_fleet checks again)
@@ -198,11 +200,12 @@ def _interrupted(args, out: Path) -> str:
 
 
 def _compare_out(path, force: bool = False) -> Path:
-    from ..io.paths import check_replaceable, check_writable
+    from ..io.paths import check_writable
+    from ..reporting.html import check_page_target
     out = Path(path) if path else DEFAULT_COMPARE_FILE
     if out.suffix.lower() not in (".html", ".htm"):
         raise UserInputError("--out", str(out), "an .html file")
-    return check_replaceable(check_writable(out, "--out"), "--out", force)
+    return check_page_target(check_writable(out, "--out"), "--out", force)
 
 
 def _nan_to_none(v):

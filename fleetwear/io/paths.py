@@ -17,15 +17,15 @@ PNG_SOFTWARE = "fleetwear"
 
 
 def written_by_fleetwear(path) -> bool:
-    """Whether the file at ``path`` carries fleetwear's mark: an HTML page its
-    :data:`HTML_GENERATOR` tag, a Parquet file ``fleetwear.*`` metadata, a PNG its
+    """Whether the file at ``path`` carries fleetwear's mark: an HTML page the seal of its own
+    text (:func:`fleetwear.io.digest.page_is_sealed`: an edited page is not fleetwear's), a Parquet file ``fleetwear.*`` metadata, a PNG its
     :data:`PNG_SOFTWARE` text. Any other file, or one that cannot be read, is not fleetwear's."""
     p = Path(path)
     suffix = p.suffix.lower()
     try:
-        if suffix in (".html", ".htm"):
-            with open(p, "rb") as fh:
-                return HTML_GENERATOR.encode() in fh.read(4096)
+        if suffix in (".html", ".htm"):      # byte for byte the page it wrote (its seal)
+            from .digest import page_is_sealed
+            return page_is_sealed(p)
         if suffix == ".parquet":
             import pyarrow.parquet as pq
             return any(k.startswith(b"fleetwear.") for k in (pq.read_schema(p).metadata or {}))
@@ -43,9 +43,19 @@ def check_replaceable(path, option: str, force: bool = False) -> Path:
     :class:`UserInputError`."""
     p = Path(path)
     if p.is_file() and not force and not written_by_fleetwear(p):
-        raise UserInputError(option, str(p), "a new file, or one fleetwear wrote; this one it did not "
-                             "(pass `force` to replace it)")
+        raise UserInputError(option, str(p), "a new file, or one that is still as fleetwear wrote it; this one "
+                             "it did not write, or it was changed since (pass `force` to replace it)")
     return p
+
+
+def write_page(path, text: str) -> Path:
+    """Write the HTML page ``text`` (it carries :data:`HTML_GENERATOR`) to ``path``, sealed with
+    the hash of its text (:func:`fleetwear.io.digest.seal_page`), to a temporary name and then
+    renamed: a reader never sees half a page."""
+    from .atomic import atomic_replace
+    from .digest import seal_page
+    sealed = seal_page(text, HTML_GENERATOR)
+    return atomic_replace(path, lambda tmp: Path(tmp).write_text(sealed, encoding="utf-8"))
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -64,6 +74,11 @@ def check_writable(path, option: str, *, directory: bool = False, suffix: str | 
     """
     if str(path) == "":
         raise UserInputError(option, "", "a path (not empty)")
+    try:
+        os.fsdecode(path).encode("utf-8")
+    except UnicodeEncodeError:      # bytes not UTF-8 (os.fsdecode's surrogates): Parquet and JSON cannot name it
+        raise UserInputError(option, os.fsdecode(path), "a path in UTF-8 (Parquet files and the JSON "
+                             "records cannot hold this one)") from None
     p = Path(path)
     if suffix is not None and p.suffix.lower() != suffix:
         raise UserInputError(option, str(path), f"a {suffix} file name")

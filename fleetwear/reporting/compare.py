@@ -387,8 +387,10 @@ def compare_runs(runs, field_file=DEFAULT_FIELD_FILE, *, n_resamples: int = N_RE
 def write_comparison(runs, out_path, field_file=DEFAULT_FIELD_FILE, **kwargs) -> Path:
     """Write :func:`compare_runs`' HTML page to ``out_path`` (to a temporary name, then
     renamed); returns the path. ``kwargs``: see :func:`compare_runs`."""
-    from ..io.atomic import atomic_replace
+    from ..io.paths import write_page
+    from .html import run_of_page
     out = Path(out_path)
+    run_of_page(out, "out")       # never a run's own report
     _, text = compare_runs(runs, field_file=field_file, **kwargs)
-    atomic_replace(out, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    write_page(out, text)
     return out

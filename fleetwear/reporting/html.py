@@ -20,7 +20,10 @@ from ..plots.fleet_common import save_png
 from ..plots.fleet_workshop import plot_monthly_load, plot_order_band_heatmap
 from ..fleet.run.result import FleetResult
 from ..fleet.run.summary import without_nonfinite_wheels
-from ..io.paths import HTML_GENERATOR, check_replaceable
+from ..errors import UserInputError
+from ..fleet.run.rundir import REPORT_FILE, RunDir
+from ..io.atomic import atomic_replace
+from ..io.paths import HTML_GENERATOR, check_replaceable, write_page
 from .htmlkit import CSS, esc, figure_html, fmt, ok_html, table_html
 from .rundir import DEFAULT_FIELD_FILE, RunData, read_run_dir, report_view
 from .planning import plan_section
@@ -28,9 +31,6 @@ from .sections import (band_section, daily_km_words, life_headline, overrides_wo
                        run_days, workshop_section, worklist_section)
 from .workshop import daily_km_of, monthly_load
 from .worklist import DEFAULT_DUE_WITHIN_KM, WORKLIST_FILE, worklist, worklist_csv_text
-
-REPORT_FILE = "report.html"
-
 
 def main_speeds_kmh(run: RunData) -> list[float]:
     """The fleet's cruise speeds (all routes, fastest first) from the config, else the
@@ -300,7 +300,37 @@ def worklist_path(page: Path) -> Path:
 
 def _in_run_dir(folder: Path) -> bool:
     """Whether ``folder`` is a run directory (its file list is ``fleetwear run``'s)."""
-    return (folder / "run.json").is_file()
+    from ..fleet.run.rundir import is_run_record
+    try:
+        return is_run_record(RunDir(folder).info())
+    except Exception:       # a damaged run.json: not a run directory to write into
+        return False
+
+
+def run_of_page(path, option: str, result_dir=None):
+    """The :class:`~fleetwear.fleet.run.rundir.RunDir` whose own file ``path`` is (its ``report.html``
+    or ``worklist.csv``), or None for a page anywhere else. A run's own file is written only by a
+    report of that run (``result_dir``): anything else is one line naming ``option`` (even with
+    ``force``: the run's record would no longer match its files)."""
+    path = Path(path)
+    if not _in_run_dir(path.parent):
+        return None
+    run = RunDir(path.parent)
+    if not run.owns(path):
+        return None
+    same = result_dir is not None and Path(result_dir).resolve() == run.path.resolve()
+    if not same:
+        raise UserInputError(option, str(path), f"a page outside run directories; this is {run.path}'s own "
+                             f"{path.name} (write the page under another name or elsewhere)")
+    return run
+
+
+def check_page_target(path, option: str, force: bool = False, result_dir=None) -> Path:
+    """Before any work: ``path`` may receive a page (:func:`run_of_page`), and a file there is
+    replaced only if it is still byte for byte the page fleetwear wrote (its seal), or with ``force``
+    (:func:`fleetwear.io.paths.check_replaceable`)."""
+    run_of_page(path, option, result_dir)
+    return check_replaceable(path, option, force)
 
 
 def _growth_map_section(path) -> str:
@@ -330,26 +360,36 @@ def write_report(result: FleetResult, path, field_file=DEFAULT_FIELD_FILE, *,
     A page that fleetwear did not write, or a worklist changed since its page was written (an
     annotated list), is not replaced unless ``force`` (:func:`check_worklist_replaceable`).
     """
-    from ..io.atomic import atomic_replace
+    from ..io.digest import seal_page
     path = Path(path)
+    run = run_of_page(path, "report", result.run_dir)
     if worklist_csv is None:      # a run directory's own report.html has its worklist.csv beside it
         worklist_csv = not _in_run_dir(path.parent) or path.name == REPORT_FILE
     check_replaceable(path, "report", force)       # the page: before any work
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         view = report_view(result, field_file=field_file)
-        href = None
-        mark = ""
+        href, rows, mark, csv = None, None, "", None
         if worklist_csv and view.final_state is not None:
             csv = worklist_path(path)
             rows = worklist_csv_text(report_worklist(view, due_within_km, threshold_db))
             check_worklist_replaceable(path, csv, rows, force)
-            atomic_replace(csv, lambda tmp: Path(tmp).write_text(rows, encoding="utf-8"))
             href = csv.name
             mark = f'<meta name="{WORKLIST_MARK}" content="{_sha256(rows.encode())}">'
         text = render_report(view, due_within_km=due_within_km, threshold_db=threshold_db,
                              worklist_href=href, growth_map=growth_map).replace(HTML_GENERATOR, HTML_GENERATOR + mark, 1)
-    atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    if run is None:
+        if rows is not None:
+            atomic_replace(csv, lambda tmp: Path(tmp).write_text(rows, encoding="utf-8"))
+        write_page(path, text)
+        return path
+    run.lock("report")        # a run's own files: recorded in its run.json as they are written
+    try:
+        if rows is not None:
+            run.write_file(csv.name, rows.encode("utf-8"))
+        run.write_file(path.name, seal_page(text, HTML_GENERATOR).encode("utf-8"))
+    finally:
+        run.unlock()
     return path
 
 

@@ -17,8 +17,7 @@ import pandas as pd
 
 from ..fleet.run.metrics import summary_intervals
 from ..fleet.run.result import FleetResult, FleetSummary
-from ..fleet.run.rundir import RunDir
-from ..fleet.run.simulate import WHEELS_FILE
+from ..fleet.run.rundir import SUMMARY_FILE, WHEELS_FILE, RunDir
 from ..io.field import DEFAULT_FIELD_FILE  # Table 1 (package data), also importable from here
 from ..io.parquet import full_dictionaries, read_metadata, read_table
 from ..io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, daily_km_by_wheel
@@ -26,7 +25,6 @@ from ..io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, daily_km_by_wheel
 LIFECYCLE_FILE = "lifecycle.parquet"
 EVENTS_FILE = "events.parquet"
 PROFILES_FILE = "profiles.parquet"
-SUMMARY_FILE = "summary.json"
 
 REPORT_LIFECYCLE_COLUMNS = ("wheel_id", "step", "distance_km", "distance_since_reprofile_km",
                             "diameter_mm", "speed_kmh", "self_excited", "frequency_hz",

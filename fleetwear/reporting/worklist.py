@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..fleet.run.rundir import WORKLIST_FILE  # noqa: F401  (a run directory's own name, re-exported)
 from ..io.schema import list_column
 from .workshop import on_day
 
-WORKLIST_FILE = "worklist.csv"
 """File name of the worklist written beside a report."""
 
 DEFAULT_DUE_WITHIN_KM = 20000.0

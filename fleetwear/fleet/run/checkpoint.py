@@ -21,10 +21,12 @@ from ...io.atomic import atomic_write_bytes
 
 RUN_FILE = "run.json"
 """The run's metadata: ``complete`` (false until the summary and report are written),
-the config fingerprint, the shard layout and the checkpoint interval."""
+the config fingerprint, the shard layout, the checkpoint interval, and ``files``: the size and
+sha256 of every file the run wrote (:class:`~fleetwear.fleet.run.rundir.RunDir`)."""
 
 CHECKPOINT_DIR = "checkpoints"
-RUN_FORMAT = 1
+RUN_FORMAT = 2
+"""2: ``files`` records each file's size and sha256 (1: sizes only)."""
 _CHECKPOINT_FORMAT = 4
 
 
@@ -72,7 +74,7 @@ class ShardState:
     speed_kmh: np.ndarray         # the last step's speed (NaN before the first)
     cycle_diameter_m: np.ndarray  # the diameter right after the last reprofiling (or at the run's start)
     cycle_step: np.ndarray        # int64: the step at whose end that cycle began (-1: the run's start)
-    parts: dict | None = None     # the committed parts, {path relative to the run: bytes}; None: not recorded
+    parts: dict | None = None     # the committed parts, {path relative to the run: {"bytes", "sha256"}}
 
     ARRAYS = ("diameter_m", "deviation_m", "distance_km", "since_reprofile_km", "nonfinite", "theta_rad",
               "speed_kmh", "cycle_diameter_m", "cycle_step")
@@ -80,51 +82,6 @@ class ShardState:
 
 TABLES = ("lifecycle", "events", "profiles")
 """The datasets a shard writes parts of: ``<name>.parquet/shard=K/part-S.parquet``."""
-
-RECORDED_FILES = tuple(f"{t}.parquet" for t in TABLES) + ("wheels.parquet", "summary.json")
-"""What a complete run's ``run.json`` records, file by file with its size (``files``): the tables'
-parts, the sampled fleet and the summary (the report and its worklist are rewritten by
-``fleetwear report`` and are not part of the record)."""
-
-
-def committed_files(run_dir) -> dict[str, int]:
-    """Every file of :data:`RECORDED_FILES` under ``run_dir`` (a table's parts one by one), by
-    path relative to it, with its size [bytes]."""
-    root = Path(run_dir)
-    out = {}
-    for name in RECORDED_FILES:
-        p = root / name
-        files = sorted(q for q in p.rglob("*.parquet") if not q.name.startswith(".")) if p.is_dir() else [p]
-        out.update({str(q.relative_to(root)): q.stat().st_size for q in files if q.is_file()})
-    return out
-
-
-def check_committed_files(run_dir, info: dict) -> None:
-    """A complete run's files are those its ``run.json`` recorded (:func:`committed_files`):
-    none missing, none of another size, no part that the run did not write. Else a one-line
-    :class:`UserInputError` that names the file and the way on. A run from before the record
-    (no ``files`` in ``run.json``) is not checked."""
-    recorded = info.get("files") if isinstance(info, dict) else None
-    if not isinstance(recorded, dict):
-        return
-    again = "a damaged run directory; run it again with `force`"
-    _check_record(run_dir, recorded, committed_files(run_dir), "the run", "file", again)
-
-
-def _check_record(run_dir, recorded: dict, now: dict, who: str, kind: str, again: str) -> None:
-    """``now`` ({relative path: bytes}) against what ``who`` recorded: the first file missing,
-    of another size or not recorded is a one-line :class:`UserInputError` naming it."""
-    for rel, size in sorted(recorded.items()):
-        path = Path(run_dir) / rel
-        if rel not in now:
-            raise UserInputError(str(path), "missing", f"the {kind} {who} wrote ({size:,} bytes): {again}")
-        if now[rel] != size:
-            raise UserInputError(str(path), f"{now[rel]:,} bytes", f"the {size:,} bytes {who} wrote: {again}")
-    extra = sorted(set(now) - set(recorded))
-    if extra:
-        raise UserInputError(str(Path(run_dir) / extra[0]), f"a {kind} {who} did not record",
-                             f"only {who}'s own {kind}s: {again}")
-
 
 def checkpoint_path(run_dir, shard: int) -> Path:
     return Path(run_dir) / CHECKPOINT_DIR / f"shard-{int(shard):05d}.npz"
@@ -173,15 +130,17 @@ def load_checkpoint(run_dir, shard: int, wheel_id, fingerprint: str) -> ShardSta
                       **{k: d[k] for k in ShardState.ARRAYS})
 
 
-def check_committed_parts(run_dir, shard: int, state: ShardState, now: dict) -> None:
-    """The parts a resumed shard reads (``now``, {relative path: bytes}) are those its
-    checkpoint recorded: none missing, none of another size, none it did not commit. Else a
-    one-line :class:`UserInputError` naming the file (one checkpoint per shard is kept, so
-    the run cannot go back further: it is run again with ``force``)."""
-    if state.parts is None:
-        return
-    again = "resume cannot rebuild the rows before it; run again with `force`"
-    _check_record(run_dir, state.parts, now, f"shard {shard}", "part", again)
+def checkpoint_parts(path, fingerprint: str) -> dict | None:
+    """The record of parts ({relative path: {"bytes", "sha256"}}) in the checkpoint at ``path``,
+    or None unless it is a readable checkpoint of this format and of the run ``fingerprint``."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if int(z["format"]) != _CHECKPOINT_FORMAT or str(z["fingerprint"]) != fingerprint:
+                return None
+            parts = json.loads(str(z["parts"]))
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
+        return None
+    return {k: v for k, v in parts.items() if isinstance(v, dict)} if isinstance(parts, dict) else None
 
 
 def committed_checkpoints(run_dir) -> list[Path]:

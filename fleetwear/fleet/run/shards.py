@@ -17,7 +17,7 @@ import numpy as np
 from ...errors import UserInputError
 from . import hooks
 from .checkpoint import TABLES
-from .rundir import RunDir
+from .rundir import RUN_FINGERPRINT_KEY, RunDir
 
 MAX_AUTO_SHARD_WHEELS = 4096
 """Largest shard :func:`shard_size` picks on its own: bounds a task's memory (profiles and
@@ -142,8 +142,8 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     if state is None:
         state = sim.initial_state()
     if run_dir is not None:
-        run_dir.remove_uncommitted(spec.index, start)
-    meta = {"fleetwear.shard": str(spec.index)}
+        run_dir.remove_uncommitted(spec.index, start, fingerprint)
+    meta = {"fleetwear.shard": str(spec.index), RUN_FINGERPRINT_KEY: fingerprint}
     extra = {"profiles": {"fleetwear.profile_wheels": sim.wheel_id[sim.kept].tolist()}}
     for lo in range(start, n_steps, every):
         with contextlib.ExitStack() as stack:   # each part renamed into place on success ...

@@ -25,16 +25,12 @@ from ...io.schema import daily_km_by_wheel
 from . import audit, checkpoint
 from . import shards
 from ..config import FleetConfig
-from .outdir import with_stored_layout
-from .rundir import RunDir
+from .rundir import SUMMARY_FILE, WHEELS_FILE, RunDir, with_stored_layout
 from .result import FleetResult, FleetSummary, fleet_table
 from .sampling import sample_fleet
 from .tables import build_tables
 from .metrics import summary_intervals
-from .summary import summarise, write_summary
-
-WHEELS_FILE = "wheels.parquet"
-"""The sampled fleet of a run directory (:data:`fleetwear.io.schema.WHEELS_SCHEMA`)."""
+from .summary import summarise, summary_bytes
 
 #: force history sampling of the fleet windows, in steps (dt 1.25e-5 s → 5 kHz, 8.6 samples per
 #: period of the ~580 Hz line, Nyquist 2.5 kHz; a quarter of the memory and FFT work of every 4 steps)
@@ -195,14 +191,16 @@ def _fingerprint(initial: dict) -> str | None:
     return h.hexdigest()
 
 
-def _write_wheels(out: Path, table: pa.Table, config: FleetConfig) -> None:
+def _wheels_bytes(table: pa.Table, config: FleetConfig) -> bytes:
+    """The sampled fleet as the Parquet file ``wheels.parquet`` (:data:`WHEELS_FILE`)."""
     import pyarrow.parquet as pq
 
-    from ...io.atomic import atomic_replace
     from ...io.schema import columns_metadata
     meta = {**config.parquet_metadata(), "fleetwear.version": __version__, **columns_metadata(table.schema)}
     t = table.replace_schema_metadata({k.encode(): str(v).encode() for k, v in meta.items()})
-    atomic_replace(out / WHEELS_FILE, lambda tmp: pq.write_table(t, tmp, compression="zstd"))
+    sink = pa.BufferOutputStream()
+    pq.write_table(t, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
 
 
 def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force: bool = False,
@@ -268,7 +266,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
     if out_dir is None:
         if resume or force:
             raise UserInputError("resume/force", True, "an out_dir to resume or replace")
-        out, info, created, backup = None, None, [], None
+        out, info, created, backup, run_dir = None, None, [], None, None
     elif resume:
         run_dir = RunDir(out_dir)
         config = run_dir.with_stored_overrides(config)
@@ -280,6 +278,7 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
                                  "the measured profiles the run was started with (or none, as it was)")
         config = with_stored_layout(config, info)
         created, backup = [], None
+        run_dir.lock("resume")
     else:
         run_dir = RunDir(out_dir)
         created, backup = run_dir.create(force)
@@ -321,15 +320,18 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
                              metadata={**config.parquet_metadata(), "fleetwear.version": __version__},
                              info=sim_info)
         if out is not None:
-            _write_wheels(out, wheels, config)
-            write_summary(summary, out / "summary.json")
+            run_dir.write_file(WHEELS_FILE, _wheels_bytes(wheels, config))
+            run_dir.write_file(SUMMARY_FILE, summary_bytes(summary))
             if before_complete is not None:
                 before_complete(result)
-            RunDir(out).mark_complete(info)
+            run_dir.mark_complete(info)
     except BaseException:
         for p in pending:
             p.close()
         if out is not None and not resume:
-            RunDir(out).discard(created, backup)
+            run_dir.discard(created, backup)
         raise
+    finally:
+        if run_dir is not None:
+            run_dir.unlock()
     return result

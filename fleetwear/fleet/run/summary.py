@@ -319,14 +319,16 @@ def without_nonfinite_wheels(lifecycle_df: pd.DataFrame, events_df: pd.DataFrame
     return lc, ev, int(ids.size)
 
 
+def summary_bytes(summary: dict) -> bytes:
+    """A summary as strict, indented JSON (NaN/inf become null), as ``summary.json`` holds it."""
+    return (json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
 def write_summary(summary: dict, path) -> Path:
-    """Write a summary as strict, indented JSON (NaN/inf become null), to a temporary name
-    renamed onto ``path`` (a reader never sees half a file)."""
+    """Write :func:`summary_bytes` to a temporary name renamed onto ``path`` (a reader never sees
+    half a file)."""
     from ...io.atomic import atomic_write_bytes
-    path = Path(path)
-    text = json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
-    atomic_write_bytes(path, text.encode("utf-8"))
-    return path
+    return atomic_write_bytes(Path(path), summary_bytes(summary))
 
 
 def read_summary(path) -> dict:
