@@ -102,7 +102,7 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
     finish = None
     if out is not None and write_report:
         def finish(result):
-            from .reporting.html import REPORT_FILE
+            from .fleet.run.rundir import REPORT_FILE
             report(result, Path(result.run_dir) / REPORT_FILE, field_file=field_file)
     with _client(workers, scheduler) as client:
         return run_fleet(cfg, out, progress=progress, force=force, resume=resume, client=client,
@@ -155,7 +155,8 @@ def report(result, path=None, *, field_file=None, growth_map=None, force: bool =
     ``growth_map``: a ``fleetwear growth-map`` Parquet file, drawn in its own section. A page or
     worklist there that fleetwear did not write (or an annotated worklist) is replaced only with
     ``force``."""
-    from .reporting.html import REPORT_FILE, write_report
+    from .fleet.run.rundir import REPORT_FILE
+    from .reporting.html import write_report
     from .reporting.rundir import DEFAULT_FIELD_FILE
     if not isinstance(result, FleetResult):
         result = load_run(result)

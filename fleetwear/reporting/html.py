@@ -21,7 +21,7 @@ from ..plots.fleet_workshop import plot_monthly_load, plot_order_band_heatmap
 from ..fleet.run.result import FleetResult
 from ..fleet.run.summary import without_nonfinite_wheels
 from ..errors import UserInputError
-from ..fleet.run.rundir import REPORT_FILE, RunDir
+from ..fleet.run.rundir import REPORT_FILE, WORKLIST_FILE, RunDir
 from ..io.atomic import atomic_replace
 from ..io.paths import HTML_GENERATOR, check_replaceable, write_page
 from .htmlkit import CSS, esc, figure_html, fmt, ok_html, table_html
@@ -30,7 +30,7 @@ from .planning import plan_section
 from .sections import (band_section, daily_km_words, life_headline, overrides_words, policy_words,
                        run_days, workshop_section, worklist_section)
 from .workshop import daily_km_of, monthly_load
-from .worklist import DEFAULT_DUE_WITHIN_KM, WORKLIST_FILE, worklist, worklist_csv_text
+from .worklist import DEFAULT_DUE_WITHIN_KM, worklist, worklist_csv_text
 
 def main_speeds_kmh(run: RunData) -> list[float]:
     """The fleet's cruise speeds (all routes, fastest first) from the config, else the

@@ -14,7 +14,8 @@ import pandas as pd
 from .htmlkit import figure_html, table_html, esc, fmt
 from .rundir import RunData
 from .workshop import cut_stats, daily_km_of, monthly_load, simulated_days
-from .worklist import WORKLIST_FILE, next_due, worklist_csv_text
+from ..fleet.run.rundir import WORKLIST_FILE
+from .worklist import next_due, worklist_csv_text
 from .planning import end_dates
 
 DAILY_KM_SOURCES = {

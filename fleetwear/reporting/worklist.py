@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..fleet.run.rundir import WORKLIST_FILE  # noqa: F401  (a run directory's own name, re-exported)
 from ..io.schema import list_column
 from .workshop import on_day
 

@@ -19,7 +19,7 @@ from ...io import layout
 from ...io.atomic import atomic_write_bytes
 from ...io.digest import file_record, matches_record
 from ...io.paths import check_writable
-from . import checkpoint, lock as run_lock
+from . import checkpoint, lock
 
 WHEELS_FILE = "wheels.parquet"
 SUMMARY_FILE = "summary.json"
@@ -115,6 +115,11 @@ class RunDir:
     def __repr__(self) -> str:
         return f"RunDir({str(self.path)!r})"
 
+    @staticmethod
+    def fingerprint(config) -> str:
+        """The config fingerprint of a run of ``config`` (:func:`.checkpoint.config_fingerprint`)."""
+        return checkpoint.config_fingerprint(config)
+
     # -- paths ----------------------------------------------------------------------------
     def table_dir(self, table: str) -> Path:
         """The dataset directory of ``table`` (one of :attr:`TABLES`)."""
@@ -181,14 +186,14 @@ class RunDir:
 
     def holder(self) -> str | None:
         """Who is writing this run directory now (None: nobody, or this process)."""
-        return run_lock.holder(self.path) if self.path.is_dir() else None
+        return lock.holder(self.path) if self.path.is_dir() else None
 
     # -- lock -----------------------------------------------------------------------------
     def lock(self, where: str = "out") -> "RunDir":
         """Take this directory's lock for this process (one writer: a second one gets one line naming
         the holder); :meth:`unlock` gives it back."""
         if self._lock is None:
-            self._lock = run_lock.acquire(self.path, where)
+            self._lock = lock.acquire(self.path, where)
         return self
 
     def unlock(self) -> None:
@@ -217,12 +222,20 @@ class RunDir:
         earlier run here is set aside until the new one completes. Returns ``(the parents created,
         the set-aside run or None)`` for :meth:`discard`."""
         self.recover_replaced(force=force)
-        out = self.check_new(force).path
+        out = self.check_new(force, contents=False).path
         created = _make_parents(out.parent)
         backup, old = None, None
         if out.is_dir() and not any(out.iterdir()):
             out.rmdir()
-        elif out.exists():               # force: a run directory, checked again under its lock
+        elif out.exists():               # force: a run directory, checked under its lock
+            try:
+                info = self.info()
+            except UserInputError:
+                info = None
+            if not is_run_record(info):  # not a run: no lock file of ours is put in it
+                why = self.replaceable()
+                raise UserInputError("out", str(out), f"with `force`, an earlier run directory or an empty "
+                                     f"directory; refusing to replace this one: {why}")
             self.lock("out")
             why = self.replaceable()
             if why is not None:
@@ -244,6 +257,33 @@ class RunDir:
                 old.release()
         self.lock("out")
         return created, backup
+
+    def begin(self, config, *, resume: bool, force: bool, line_method: str, shard_wheels: int,
+              initial_fingerprint: str | None, start_date: str, version: str):
+        """Open this directory for a run of ``config``: with ``resume`` check the interrupted run here
+        (:meth:`check_resume`, the measured profiles it started from), else create it
+        (:meth:`create`) and write its ``run.json``; lock it either way. Returns ``(config with the
+        run's shard layout, run.json, the parents created, the set-aside run or None)``."""
+        if resume:
+            info = self.check_resume(config, line_method)
+            if info.get("initial_profiles") != initial_fingerprint:
+                raise UserInputError("initial_profiles", "a different set" if initial_fingerprint else None,
+                                     "the measured profiles the run was started with (or none, as it was)")
+            self.lock("resume")
+            return with_stored_layout(config, info), info, [], None
+        created, backup = self.create(force)
+        info = {"format": checkpoint.RUN_FORMAT, "complete": False, "config_name": config.name,
+                "config_fingerprint": checkpoint.config_fingerprint(config), "wheels": config.fleet.wheels,
+                "steps": config.run.n_steps, "shard_wheels": int(shard_wheels),
+                "checkpoint_every": config.run.checkpoint_every, "line_method": line_method,
+                "overrides": dict(config.overrides), "replaces": None if backup is None else backup.name,
+                "initial_profiles": initial_fingerprint, "start_date": start_date, "fleetwear_version": version}
+        try:
+            self.write_info(info)
+        except BaseException:
+            self.discard(created, backup)
+            raise
+        return with_stored_layout(config, info), info, created, backup
 
     def save_checkpoint(self, shard: int, wheel_id, state, fingerprint: str) -> Path:
         """Commit ``shard``'s state, with a record (size, sha256) of the parts it has written: the
@@ -313,10 +353,11 @@ class RunDir:
             self.unlock()
 
     # -- check ----------------------------------------------------------------------------
-    def check_new(self, force: bool = False) -> "RunDir":
+    def check_new(self, force: bool = False, *, contents: bool = True) -> "RunDir":
         """May a new run be written here? (One line naming ``out`` and the way on, if not.) Without
         ``force``, a directory that does not exist yet; with it, also an empty one or an earlier run
-        directory holding nothing but files the run wrote (:meth:`replaceable`)."""
+        directory holding nothing but files the run wrote (:meth:`replaceable`; ``contents=False``:
+        that is left to the caller, who checks it under the lock)."""
         out = self.path
         if str(out) == "":
             raise UserInputError("out", "", "a directory name (not empty)")
@@ -330,7 +371,7 @@ class RunDir:
             if not force:
                 raise UserInputError("out", str(out), "a directory that does not exist yet "
                                      "(pass `force` to replace an earlier run)")
-            why = self.replaceable()
+            why = self.replaceable() if contents else None
             if why is not None:
                 raise UserInputError("out", str(out), f"with `force`, an earlier run directory or an "
                                      f"empty directory; refusing to replace this one: {why}")
@@ -412,11 +453,11 @@ class RunDir:
         with ``force`` if this one is the interrupted run that replaced it; it is deleted if the run
         that replaced it completed; otherwise it stays, and a note says where it is."""
         for backup in self.set_aside_runs():
-            if run_lock.holder(backup) is not None:
+            if lock.holder(backup) is not None:
                 continue                             # a replacement in progress
             if not self.path.exists() and not self.path.is_symlink():
                 os.rename(backup, self.path)
-                _note(f"{self.path}: restored the run that an interrupted `--force` had set aside as {backup.name}")
+                _note(f"{self.path}: restored the run that an interrupted `force` had set aside as {backup.name}")
                 continue
             try:
                 info = self.info()
@@ -431,7 +472,7 @@ class RunDir:
                 _note(f"{self.path}: the interrupted run is replaced; the run it was replacing ({backup.name}) "
                       "is set aside again until the new one completes")
             elif not ours:
-                _note(f"{backup}: a run that an interrupted `--force` of {self.path} set aside; it is kept "
+                _note(f"{backup}: a run that an interrupted `force` of {self.path} set aside; it is kept "
                       f"(move it back to {self.path.name} or delete it)")
 
     def with_stored_overrides(self, config):
@@ -509,7 +550,11 @@ class RunDir:
         record = {k: v for k, v in self.record(info).items() if k.split("/")[0] in DATA_FILES}
         if not record:
             raise UserInputError(where, str(d), f"a complete run.json with its files' record; {rebuild}")
-        _verify(d, record, self.data_files(), "the run", "file", "a damaged run directory; run it again with `force`")
+        present = self.data_files()
+        seen = _signature(d, present)
+        if _VERIFIED.get(str(d.resolve())) != seen:     # hashed once per process while nothing changes
+            _verify(d, record, present, "the run", "file", "a damaged run directory; run it again with `force`")
+            _VERIFIED[str(d.resolve())] = seen
         return self
 
     def owns(self, path) -> bool:
@@ -554,6 +599,19 @@ class RunDir:
                                      f"a checkpoint with its parts' sha256: {again}")
             _verify(self.path, state.parts, now, f"shard {shard}", "part", again)
         return state
+
+
+_VERIFIED: dict[str, tuple] = {}
+"""Run directories this process has verified, with the stat signature of their files then."""
+
+
+def _signature(root: Path, present: dict) -> tuple:
+    """What a file's stat says of it (size, mtime, inode), for ``run.json`` and every data file: a
+    change to any of them (a rewrite, a rename into place) changes the signature."""
+    def stat(p):
+        st = p.stat()
+        return (st.st_size, st.st_mtime_ns, st.st_ino)
+    return (stat(root / checkpoint.RUN_FILE),) + tuple((rel, stat(p)) for rel, p in sorted(present.items()))
 
 
 def glob_escape(name: str) -> str:

@@ -16,7 +16,6 @@ import numpy as np
 
 from ...errors import UserInputError
 from . import hooks
-from .checkpoint import TABLES
 from .rundir import RUN_FINGERPRINT_KEY, RunDir
 
 MAX_AUTO_SHARD_WHEELS = 4096
@@ -64,7 +63,7 @@ def _read_committed(run_dir: RunDir, shard: int, state) -> dict[str, list]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    out = {name: [] for name in TABLES}
+    out = {name: [] for name in RunDir.TABLES}
     for name, files in run_dir.committed_parts(shard, state.next_step).items():
         for p in files:
             try:
@@ -117,20 +116,19 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
     from ...io.parquet import TableWriter, to_table
     from ...io.schema import EVENTS_SCHEMA, LIFECYCLE_SCHEMA, profiles_schema
     from ...io.schema import N_PROFILE_BINS
-    from .checkpoint import config_fingerprint
     from .stepper import ShardSimulator, profile_sample_ids
     hooks.maybe_kill(spec.index, "start")
     run_dir = None if run_dir is None else RunDir(run_dir)
-    fingerprint = config_fingerprint(config)
+    fingerprint = RunDir.fingerprint(config)
     n_steps, every = config.run.n_steps, config.run.checkpoint_every
     state = None if run_dir is None else run_dir.load_checkpoint(spec.index, spec.wheel_id, fingerprint)
     start = 0 if state is None else state.next_step
-    kept = {name: [] for name in TABLES} if start == 0 else _read_committed(run_dir, spec.index, state)
+    kept = {name: [] for name in RunDir.TABLES} if start == 0 else _read_committed(run_dir, spec.index, state)
     schemas = {"lifecycle": LIFECYCLE_SCHEMA, "events": EVENTS_SCHEMA, "profiles": profiles_schema(N_PROFILE_BINS)}
 
     def result(threads):
         tables = {name: pa.concat_tables([t.replace_schema_metadata(None) for t in kept[name]])
-                  if kept[name] else schemas[name].empty_table() for name in TABLES}
+                  if kept[name] else schemas[name].empty_table() for name in RunDir.TABLES}
         n_profiles = int(np.isin(spec.wheel_id, profile_sample_ids(config.fleet.wheels)).sum())
         return {"shard": spec.index, "threads": threads, "profile_wheels": n_profiles,
                 "steps_run": n_steps - start, "tables": tables}
@@ -149,7 +147,7 @@ def run_shard(config, run_dir, spec: ShardSpec, *, line_method: str, check_invar
         with contextlib.ExitStack() as stack:   # each part renamed into place on success ...
             writers = {}
             if run_dir is not None:
-                for name in TABLES:
+                for name in RunDir.TABLES:
                     path = run_dir.part(name, spec.index, lo)
                     path.parent.mkdir(parents=True, exist_ok=True)
                     writers[name] = stack.enter_context(TableWriter(

@@ -22,7 +22,7 @@ from ...errors import UserInputError
 from ...io.field import read_field_cases
 from ...io.parquet import full_dictionaries
 from ...io.schema import daily_km_by_wheel
-from . import audit, checkpoint
+from . import audit
 from . import shards
 from ..config import FleetConfig
 from .rundir import SUMMARY_FILE, WHEELS_FILE, RunDir, with_stored_layout
@@ -72,7 +72,7 @@ def simulate_tables(config: FleetConfig, run_dir=None, progress: bool = True,
                                         initial=initial))
         bar.close()
     out = {name: full_dictionaries(pa.concat_tables([r["tables"][name] for r in results]))
-           for name in checkpoint.TABLES}
+           for name in RunDir.TABLES}
     info = {"threads": max(r["threads"] for r in results), "steps": config.run.n_steps,
             "profile_wheels": int(sum(r["profile_wheels"] for r in results)),
             "shards": len(layout), "shard_wheels": layout[0].n_wheels,
@@ -267,33 +267,17 @@ def run_fleet(config: FleetConfig, out_dir=None, progress: bool = True, *, force
         if resume or force:
             raise UserInputError("resume/force", True, "an out_dir to resume or replace")
         out, info, created, backup, run_dir = None, None, [], None, None
-    elif resume:
+        if client is not None:
+            config = with_stored_layout(config, {"shard_wheels": shards.shard_size(config, client)})
+    else:                       # the run directory, once: created or checked, locked, run.json written
         run_dir = RunDir(out_dir)
-        config = run_dir.with_stored_overrides(config)
-        initial = _checked_initial(config, initial_profiles)
-        info = run_dir.check_resume(config, line_method)
+        if resume:
+            config = run_dir.with_stored_overrides(config)
+            initial = _checked_initial(config, initial_profiles)
+        opening = dict(resume=resume, force=force, line_method=line_method, shard_wheels=shards.shard_size(config, client),
+                       initial_fingerprint=_fingerprint(initial), start_date=start_date(config), version=__version__)
+        config, info, created, backup = run_dir.begin(config, **opening)
         out = run_dir.path
-        if info.get("initial_profiles") != _fingerprint(initial):
-            raise UserInputError("initial_profiles", "a different set" if initial else None,
-                                 "the measured profiles the run was started with (or none, as it was)")
-        config = with_stored_layout(config, info)
-        created, backup = [], None
-        run_dir.lock("resume")
-    else:
-        run_dir = RunDir(out_dir)
-        created, backup = run_dir.create(force)
-        out = run_dir.path
-        info = {"format": checkpoint.RUN_FORMAT, "complete": False, "config_name": config.name,
-                "config_fingerprint": checkpoint.config_fingerprint(config), "wheels": config.fleet.wheels,
-                "steps": config.run.n_steps, "shard_wheels": shards.shard_size(config, client),
-                "checkpoint_every": config.run.checkpoint_every, "line_method": line_method,
-                "overrides": dict(config.overrides), "replaces": None if backup is None else backup.name,
-                "initial_profiles": _fingerprint(initial), "start_date": start_date(config),
-                "fleetwear_version": __version__}
-        config = with_stored_layout(config, info)
-        run_dir.write_info(info)
-    if out is None and client is not None:
-        config = with_stored_layout(config, {"shard_wheels": shards.shard_size(config, client)})
     pending = []
     n_audit = audit.audit_size(config, audit_wheels)
 
