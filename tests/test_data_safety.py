@@ -299,6 +299,25 @@ def test_a_directory_without_a_complete_run_json_is_not_a_run(tmp_path, good_run
     assert digest(bare) == before
 
 
+def test_force_replaces_a_run_of_the_format_before_hashes(tmp_path, cfg, good_run, capsys):
+    """A complete run.json of format 1 (sizes only) is never read, but --force may replace it when
+    every file has its recorded size (that version's own check): an older reports/demo does not
+    block make demo. A user's file in it still does."""
+    old = _copy(good_run, tmp_path / "old")
+    info = json.loads((old / "run.json").read_text())
+    info.update(format=1, files={k: v["bytes"] for k, v in info["files"].items()
+                                 if k not in ("report.html", "worklist.csv")})
+    (old / "run.json").write_text(json.dumps(info))
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    (old / "notes.md").write_text("mine")
+    _one_line(main(["run", str(toml), "--out", str(old), "--force", "--no-progress"]), capsys.readouterr().err,
+              "notes.md")
+    (old / "notes.md").unlink()
+    assert main(["run", str(toml), "--out", str(old), "--force", "--no-progress"]) == 0
+    assert json.loads((old / "run.json").read_text())["format"] == 2
+
+
 def test_force_replaces_only_files_the_run_wrote_by_content(tmp_path, cfg, good_run, capsys):
     """A user's file that carries a part's name, or an edited report, is not the run's: --force
     refuses, names it, and removes nothing."""

@@ -91,7 +91,8 @@ def _args_report(p):
 def _args_compare(p):
     p.add_argument("dirs", nargs="+", metavar="DIR", help="two or more run directories")
     p.add_argument("--out", help=f"HTML file to write (default {DEFAULT_COMPARE_FILE})")
-    p.add_argument("--force", action="store_true", help="replace a file at --out that fleetwear did not write")
+    p.add_argument("--force", action="store_true",
+                   help="replace a file at --out that fleetwear did not write or that was edited (never a run's own report)")
 
 
 def _run_dir(path, where: str) -> Path:

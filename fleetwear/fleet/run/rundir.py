@@ -57,6 +57,23 @@ def is_run_record(info) -> bool:
         isinstance(info.get("config_fingerprint"), str) and "complete" in info
 
 
+LEGACY_RUN_FORMAT = 1
+"""``run.json`` of fleetwear 0.1 before the hashes: ``files`` records sizes only. Never read as a
+run; ``force`` may replace a complete one whose files all have their recorded sizes (the check
+of that version), so that an older ``reports/demo`` does not block ``make demo``."""
+
+
+def _legacy_record(info) -> dict | None:
+    """A complete format-1 record as {relative path: {"bytes", "sha256": None}}, else None."""
+    if not (isinstance(info, dict) and info.get("format") == LEGACY_RUN_FORMAT and info.get("complete") is True
+            and isinstance(info.get("config_fingerprint"), str) and isinstance(info.get("files"), dict)):
+        return None
+    files = info["files"]
+    if not all(isinstance(v, int) for v in files.values()):
+        return None
+    return {k: {"bytes": v, "sha256": None} for k, v in files.items()}
+
+
 def with_stored_layout(config, info: dict):
     """``config`` with the shard size of ``run.json`` (the layout of its parts)."""
     return dataclasses.replace(config, run=dataclasses.replace(config.run, shard_wheels=int(info["shard_wheels"])))
@@ -232,7 +249,7 @@ class RunDir:
                 info = self.info()
             except UserInputError:
                 info = None
-            if not is_run_record(info):  # not a run: no lock file of ours is put in it
+            if not is_run_record(info) and _legacy_record(info) is None:  # not a run: no lock file put in it
                 why = self.replaceable()
                 raise UserInputError("out", str(out), f"with `force`, an earlier run directory or an empty "
                                      f"directory; refusing to replace this one: {why}")
@@ -387,7 +404,8 @@ class RunDir:
         from .lock import LOCK_FILE
         info = self.info() if info is None else info
         fingerprint = info["config_fingerprint"]
-        recorded = self.record(info)
+        legacy = _legacy_record(info)
+        recorded = legacy or self.record(info)
         if not info.get("complete"):
             for path in self.checkpoints():
                 recorded.update(checkpoint.checkpoint_parts(path, fingerprint) or {})
@@ -405,10 +423,11 @@ class RunDir:
                      (len(parts) == 2 and parts[0] in tables and _SHARD.fullmatch(parts[1]))
                 if not ok:
                     out.append(f"{rel}/")
-            elif rel in (self.RUN_FILE, LOCK_FILE):
-                continue
+            elif rel in (self.RUN_FILE, LOCK_FILE) or (legacy is not None and rel in PAGE_FILES):
+                continue                             # format 1 did not record its page and worklist
             elif rel in recorded:
-                if not matches_record(p, recorded[rel]):
+                if not (p.stat().st_size == recorded[rel]["bytes"] if legacy is not None    # format 1: sizes
+                        else matches_record(p, recorded[rel])):
                     out.append(f"{rel} (changed since the run wrote it)")
             elif (m := _TEMP.fullmatch(parts[-1])) is not None:
                 target = m["target"]
@@ -438,7 +457,7 @@ class RunDir:
             info = self.info()
         except UserInputError:
             info = None
-        if not is_run_record(info):
+        if not is_run_record(info) and _legacy_record(info) is None:
             return (f"not a run directory (no run.json of format {checkpoint.RUN_FORMAT} written by `fleetwear run`;"
                     " move or delete it yourself)")
         foreign = self.foreign_entries(info)
