@@ -103,8 +103,12 @@ def _verify(root: Path, recorded: dict, present: dict, who: str, kind: str, agai
         size = present[rel].stat().st_size
         if size != rec["bytes"]:
             raise UserInputError(str(path), f"{size:,} bytes", f"the {rec['bytes']:,} bytes {who} wrote: {again}")
-    for rel, rec in sorted(recorded.items()):            # sizes all right: now the content
-        if file_record(present[rel])["sha256"] != rec["sha256"]:
+    from concurrent.futures import ThreadPoolExecutor
+    names = sorted(recorded)                              # sizes all right: now the content, in threads
+    with ThreadPoolExecutor(max_workers=min(8, os.cpu_count() or 1)) as pool:   # (hashlib lets go of the GIL)
+        digests = dict(zip(names, pool.map(lambda rel: file_record(present[rel])["sha256"], names)))
+    for rel, rec in sorted(recorded.items()):
+        if digests[rel] != rec["sha256"]:
             raise UserInputError(str(root / rel), "other content than was written (its sha256 differs)",
                                  f"the {kind} {who} wrote: {again}")
     extra = sorted(set(present) - set(recorded))
