@@ -449,3 +449,25 @@ def test_json_errors_are_one_json_object(tmp_path, capsys):
         assert rc == 2 and set(obj) == {"error", "parameter", "got", "expected"}, (out, err)
         assert obj["parameter"] == parameter and obj["got"] == got and obj["expected"], obj
         assert obj["error"] in err
+
+
+def test_two_force_runs_into_one_directory_do_not_race(tmp_path, cfg, good_run):
+    """Two `run --force` started together into one run directory: one writes it, the other stops
+    with one line on the lock (or on the directory the first just made), exit 2; what is left is
+    one complete run that reads."""
+    import subprocess
+    import sys
+    out = _copy(good_run, tmp_path / "run")
+    toml = tmp_path / "safety.toml"
+    toml.write_text(cfg.toml_text)
+    argv = [sys.executable, "-m", "fleetwear", "run", str(toml), "--out", str(out), "--force", "--no-progress"]
+    procs = [subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    done = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    codes = sorted(rc for rc, _ in done)
+    assert codes in ([0, 2], [0, 0]), done          # [0, 0]: the second began after the first had ended
+    for rc, err in done:
+        if rc == 2:
+            line = _one_line(rc, err)
+            assert "holds its lock" in line or "at the same moment" in line, line
+    fleetwear.load_run(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "safety.toml"]

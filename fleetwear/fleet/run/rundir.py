@@ -41,6 +41,9 @@ SET_ASIDE_INFIX = ".replaced-"
 """``force`` renames the run it replaces to ``.<name>.replaced-<token>`` beside it until the new
 run completes (:meth:`RunDir.create`)."""
 
+NEW_INFIX = ".new-"
+"""A new run directory is made as ``.<name>.new-<token>``, locked, then renamed to ``<name>``."""
+
 RUN_FINGERPRINT_KEY = "fleetwear.run_fingerprint"
 """The Parquet metadata key of every part a run writes: its config fingerprint (a part written
 after the last checkpoint is the run's by this content, not by its name)."""
@@ -246,9 +249,7 @@ class RunDir:
         out = self.check_new(force, contents=False).path
         created = _make_parents(out.parent)
         backup, old = None, None
-        if out.is_dir() and not any(out.iterdir()):
-            out.rmdir()
-        elif out.exists():               # force: a run directory, checked under its lock
+        if out.exists() and not (out.is_dir() and not any(out.iterdir())):   # force: a run, checked under its lock
             try:
                 info = self.info()
             except UserInputError:
@@ -267,16 +268,27 @@ class RunDir:
             os.rename(out, backup)       # one atomic rename on the same file system
             old, self._lock = self._lock, None
             old.moved_to(backup)
+        # the new directory appears already locked (made under a hidden name, locked, renamed): no
+        # other writer ever sees it empty, so none can take it or rename its own onto it
+        fresh = out.with_name(f".{out.name}{NEW_INFIX}{uuid.uuid4().hex[:8]}")
+        fresh.mkdir()
+        new = None
         try:
-            out.mkdir()
-        except FileExistsError:
+            new = lock.acquire(fresh, "out")
+            os.rename(fresh, out)        # onto nothing, or onto an empty directory: one atomic step
+        except (OSError, UserInputError):
+            if new is not None:
+                new.release()
+            shutil.rmtree(fresh, ignore_errors=True)
+            if old is not None:
+                old.release()
             kept = f"; the run it was to replace is at {backup}" if backup is not None else ""
             raise UserInputError("out", str(out), f"a directory that no other process creates at the same "
                                  f"moment{kept}") from None
-        finally:
-            if old is not None:
-                old.release()
-        self.lock("out")
+        new.moved_to(out)
+        self._lock = new
+        if old is not None:
+            old.release()
         return created, backup
 
     def begin(self, config, *, resume: bool, force: bool, line_method: str, shard_wheels: int,
@@ -475,6 +487,14 @@ class RunDir:
         directory, no process holding it): the set-aside run goes back if this directory is gone, or
         with ``force`` if this one is the interrupted run that replaced it; it is deleted if the run
         that replaced it completed; otherwise it stays, and a note says where it is."""
+        from .lock import LOCK_FILE
+        parent = self.path.parent
+        if self.holder() is not None or self.path.name in ("", ".", ".."):
+            return                                   # a writer is at work here: nothing to put right
+        for fresh in sorted(parent.glob(f".{glob_escape(self.path.name)}{NEW_INFIX}*")) if parent.is_dir() else []:
+            if fresh.is_dir() and not fresh.is_symlink() and lock.holder(fresh) is None and \
+                    {p.name for p in fresh.iterdir()} <= {LOCK_FILE}:
+                shutil.rmtree(fresh, ignore_errors=True)     # a writer killed as it made its directory
         for backup in self.set_aside_runs():
             if lock.holder(backup) is not None:
                 continue                             # a replacement in progress
