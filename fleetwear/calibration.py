@@ -18,7 +18,7 @@ from scipy.stats import qmc
 from .errors import UserInputError, read_toml_file
 from .physics import stability
 from .physics.wheel import KMH
-from .presets import WheelRailParameters
+from .presets import PHYSICAL_RANGES, WheelRailParameters
 
 FREEABLE = (
     "sigma0_n_per_m", "sigma1_n_s_per_m", "sigma2_n_s_per_m", "slip_ratio",
@@ -98,6 +98,9 @@ def load_targets(path) -> Targets:
                 or not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
                 or not 0 <= bounds[0] < bounds[1]):
             raise UserInputError(f"{where}: free.{name}", bounds, "[low, high] with 0 <= low < high")
+        lo, hi, why = PHYSICAL_RANGES[name]
+        if not lo <= bounds[0] < bounds[1] <= hi:       # else the fit ends in a preset that is refused
+            raise UserInputError(f"{where}: free.{name}", bounds, f"bounds within [{lo:g}, {hi:g}] ({why})")
         free[name] = (float(bounds[0]), float(bounds[1]))
     if not free:
         raise UserInputError(f"{where}: free", None, "at least one parameter to fit")

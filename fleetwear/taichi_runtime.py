@@ -8,6 +8,7 @@ the offline cache on, ``fast_math`` off. :func:`console` comes first in programs
 from __future__ import annotations
 
 import os
+import tempfile
 import threading
 
 ENV_THREADS = "FLEETWEAR_THREADS"
@@ -17,8 +18,39 @@ request above the CPUs this process may use gets those CPUs (more threads buy no
 ENV_PYBUF = "TI_ENABLE_PYBUF"
 """Taichi's switch for its graphical-shell print buffer, read once when Taichi is imported."""
 
+ENV_CACHE_HOME = "XDG_CACHE_HOME"
+"""Where Taichi keeps its cache (``$XDG_CACHE_HOME/taichi``, else ``$HOME/.cache/taichi``)."""
+
 _lock = threading.Lock()
 _active: dict | None = None  # {"arch": str, "threads": int} once initialised
+
+
+def _writable_dir(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".fleetwear-probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+        return True
+    except OSError:
+        return False
+
+
+def give_taichi_a_cache() -> str | None:
+    """Point ``$XDG_CACHE_HOME`` at a private temporary folder when Taichi could not write its cache:
+    without ``$HOME`` Taichi aborts in C++ as it is imported, with an unwritable one it crashes at exit.
+    ``fleetwear.engine`` calls it before its modules import Taichi, and :func:`init` before it does;
+    returns the folder it set, or None when the environment's serves."""
+    base = os.environ.get(ENV_CACHE_HOME) or (os.path.join(os.environ["HOME"], ".cache") if os.environ.get("HOME")
+                                              else None)
+    if base and _writable_dir(os.path.join(base, "taichi")):
+        return None
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    folder = os.path.join(tempfile.gettempdir(), f"fleetwear-cache-{uid}")
+    if not (_writable_dir(os.path.join(folder, "taichi")) and os.stat(folder).st_uid == uid):   # not another's
+        folder = tempfile.mkdtemp(prefix="fleetwear-cache-")
+    os.environ[ENV_CACHE_HOME] = folder
+    return folder
 
 
 def console() -> None:
@@ -69,6 +101,7 @@ def init(threads: int | None = None, arch: str = "cpu"):
     re-initialised safely inside one process (start a new process instead).
     """
     global _active
+    give_taichi_a_cache()
     import taichi as ti
 
     with _lock:

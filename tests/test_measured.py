@@ -70,6 +70,10 @@ def _bad_files(tmp_path):
     put("another-fleet", angle_rows(diameter_mm=1250.0))
     put("below-scrap", angle_rows(diameter_mm=700.0))
     put("unknown-wheel", angle_rows(wheel=99999))
+    put("bad-date", angle_rows(date="2026-13-40"))            # issue 31: dates were never parsed
+    put("order-beyond-grid", pd.DataFrame({"wheel_id": [3], "measured_at": ["2026-03-14"], "distance_km": [1e5],
+                                           "diameter_mm": [875.0], "order": [300], "amplitude_um": [1.0],
+                                           "phase_deg": [0.0]}))   # was aliased onto order 212
     return files
 
 
@@ -79,7 +83,9 @@ NEEDLES = {"missing-column": ("row 1", "diameter_mm"), "no-revolution": ("row 2"
            "negative-distance": ("row 2", "distance_km", "got -10000.0", ">= 0 km"),
            "empty": ("no rows", "at least one measured wheel"),
            "another-fleet": ("wheel 3", "got 1250.0", "830-920 mm"), "below-scrap": ("wheel 3", "got 700.0", "scrap"),
-           "unknown-wheel": ("wheel_id 99999", "0..15")}
+           "unknown-wheel": ("wheel_id 99999", "0..15"),
+           "bad-date": ("row 2", "measured_at", "got '2026-13-40'", "YYYY-MM-DD"),
+           "order-beyond-grid": ("row 2", "order", "got 300", "1..255", "Nyquist")}
 
 
 @pytest.mark.parametrize("name", sorted(NEEDLES))

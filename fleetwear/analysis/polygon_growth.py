@@ -128,7 +128,7 @@ def evolve(simulation, speed_kmh, diameter_m=None, distance_km=100_000.0, step_k
     step_km = float(step_km)
     if not (np.isfinite(distance_km) and distance_km > 0 and np.isfinite(step_km) and step_km > 0):
         raise UserInputError("distance_km / step_km", (distance_km, step_km), "finite distances > 0 [km]")
-    n_steps = int(np.ceil(distance_km / step_km - 1e-9))
+    n_steps = max(int(np.ceil(distance_km / step_km - 1e-9)), 1)    # a distance far below a step: one short step
     theta = origin
     dynamics = WheelDynamics.cold(n)
     memory = SubstepMemory.empty(n)                 # the operating point stays: so does the step control

@@ -31,11 +31,34 @@ DEFAULT_BETA = 1.6
 MAX_SPEED_KMH = 600.0
 """Highest train speed a study accepts [km/h] (the wheel-rail record is 574.8 km/h)."""
 
+MIN_SPEED_KMH = 1.0
+"""Lowest train speed a study accepts [km/h]: at a standstill nothing slides (the fleet's speed
+draws are clipped to it too); near 0 the creep model divides by the speed."""
+
 MAX_LOAD_KN = 500.0
 """Highest static wheel load a study accepts [kN] (high-speed wheels carry 60-90 kN)."""
 
+MIN_LOAD_KN = 1.0
+"""Lowest static wheel load a study accepts [kN]: a wheel on the rail carries more (and near 0 the
+contact's stiffness overflows)."""
+
 MAX_REVOLUTIONS = 1000.0
 """Longest window of a study, in wheel revolutions [-] (its force history grows with it)."""
+
+MAX_ROUGHNESS_UM = 100.0
+"""Largest roughness rms a wheel starts from (:func:`evolve`'s ``roughness_um``; the fleet's residual
+roughness, ``maintenance.residual_roughness_um``) [µm]: 40 dB re 1 µm, above the levels at which
+wheels are reprofiled (10-20 dB)."""
+
+MAX_SPINUP_S = 60.0
+"""Longest cold spin-up before a window [s] (:func:`evolve`'s ``spinup_s``; a sweep point's window has the same bound)."""
+
+MAX_KICK_M = 1e-3
+"""Largest displacement that starts a cold spin-up [m] (:func:`evolve`'s ``kick_m``): the limit cycle is µm-scale."""
+
+MAX_ND = 256
+"""Most load cycles per revolution of eq. 15 (``nd``): the profile grid's Nyquist order
+(:data:`fleetwear.io.schema.N_PROFILE_BINS` / 2)."""
 
 FIELD_FREQUENCY_TOLERANCE = 0.01
 """Relative tolerance of :func:`validate`'s frequency check, where a case has a measured f1 [-]."""
@@ -76,6 +99,15 @@ MAX_STUDY_STEPS = 100_000
 """The most mileage steps a single-wheel study takes (``distance_km / step_km``)."""
 
 
+def checked_distance(distance_km, step_km) -> tuple[float, float]:
+    """A study's distance in (0, :data:`MAX_DISTANCE_KM`] and its step, in at most
+    :data:`MAX_STUDY_STEPS` steps [km]."""
+    distance_km = require_positive("distance_km", distance_km, MAX_DISTANCE_KM)
+    step_km = require_positive("step_km", step_km, MAX_DISTANCE_KM)
+    _check_steps(distance_km, step_km)
+    return distance_km, step_km
+
+
 def _check_steps(distance_km: float, step_km: float) -> None:
     if distance_km / step_km > MAX_STUDY_STEPS:
         raise UserInputError("step_km", step_km, f"a step of at least {distance_km / MAX_STUDY_STEPS:g} km "
@@ -90,9 +122,13 @@ def preset_params(preset, wear_law: str | None = None) -> WheelRailParameters:
 
 
 def checked_load_n(params, load_kn, option: str = "load_kn"):
-    """Wheel load [N] from ``load_kn`` [kN] (in (0, :data:`MAX_LOAD_KN`]), or the preset's default."""
-    return params.wheel_load_n_default if load_kn is None else _at_most(
-        option, require_positive(option, load_kn), MAX_LOAD_KN, "kN") * 1e3
+    """Wheel load [N] from ``load_kn`` [kN] (in [:data:`MIN_LOAD_KN`, :data:`MAX_LOAD_KN`]), or the preset's default."""
+    if load_kn is None:
+        return params.wheel_load_n_default
+    p0 = _at_most(option, require_positive(option, load_kn), MAX_LOAD_KN, "kN")
+    if p0 < MIN_LOAD_KN:
+        raise UserInputError(option, load_kn, f"a load in [{MIN_LOAD_KN:g}, {MAX_LOAD_KN:g}] kN")
+    return p0 * 1e3
 
 
 def _at_most(option: str, value: float, maximum: float, unit: str) -> float:
@@ -101,9 +137,22 @@ def _at_most(option: str, value: float, maximum: float, unit: str) -> float:
     return value
 
 
-def checked_speed_kmh(speed_kmh) -> float:
-    """A train speed in (0, :data:`MAX_SPEED_KMH`] [km/h]."""
-    return _at_most("speed_kmh", require_positive("speed_kmh", speed_kmh), MAX_SPEED_KMH, "km/h")
+def checked_speed_kmh(speed_kmh, option: str = "speed_kmh") -> float:
+    """A train speed in [:data:`MIN_SPEED_KMH`, :data:`MAX_SPEED_KMH`] [km/h]."""
+    v = _at_most(option, require_positive(option, speed_kmh), MAX_SPEED_KMH, "km/h")
+    if v < MIN_SPEED_KMH:
+        raise UserInputError(option, speed_kmh, f"a speed in [{MIN_SPEED_KMH:g}, {MAX_SPEED_KMH:g}] km/h")
+    return v
+
+
+def checked_beta(params, beta, option: str = "beta") -> float:
+    """A speed ratio β whose speed is in [:data:`MIN_SPEED_KMH`, :data:`MAX_SPEED_KMH`] [-]."""
+    lo, hi = (float(params.beta_from_speed_kmh(v)) for v in (MIN_SPEED_KMH, MAX_SPEED_KMH))
+    b = require_positive(option, beta)
+    if not lo <= b <= hi:
+        raise UserInputError(option, beta, f"a speed ratio in [{lo:.4g}, {hi:.4g}] "
+                             f"(= {MIN_SPEED_KMH:g}-{MAX_SPEED_KMH:g} km/h)")
+    return b
 
 
 def checked_revolutions(revolutions) -> float:
@@ -120,6 +169,16 @@ def checked_damping(params, damping_ratio, option: str = "damping_ratio"):
     if xi >= 1:
         raise UserInputError(option, xi, "a damping ratio in [0, 1)")
     return xi
+
+
+def check_range_start(params, vary: str, lo: float) -> None:
+    """The start of a range along ``vary`` (a Hopf search, a sweep): a speed ratio of at least
+    :data:`MIN_SPEED_KMH`, a load of at least :data:`MIN_LOAD_KN` (no sliding without them)."""
+    if vary == "beta" and lo < float(params.beta_from_speed_kmh(MIN_SPEED_KMH)):
+        raise UserInputError("lo", lo, f"a speed ratio >= {float(params.beta_from_speed_kmh(MIN_SPEED_KMH)):.4g} "
+                             f"(= {MIN_SPEED_KMH:g} km/h)")
+    if vary == "load" and lo < MIN_LOAD_KN:
+        raise UserInputError("lo", lo, f"a load >= {MIN_LOAD_KN:g} kN")
 
 
 def _diameter_m(diameter_mm):
@@ -141,7 +200,7 @@ def _wheel_inputs(params, speed_kmh, diameter_mm, load_kn, damping_ratio, kd, nd
     kd = None if kd is None else require_nonnegative("kd", kd)
     if kd is not None and kd >= 1:
         raise UserInputError("kd", kd, "a dynamic load coefficient in [0, 1)")
-    nd = None if nd is None else require_nonnegative("nd", nd)
+    nd = None if nd is None else _at_most("nd", require_nonnegative("nd", nd), MAX_ND, "load cycles per revolution")
     return speed_kmh, load_n, xi, kd, nd, _diameter_m(diameter_mm)
 
 
@@ -152,9 +211,7 @@ def stability(preset=DEFAULT_PRESET, speed_kmh=None, *, beta=None, load_kn=None,
     if speed_kmh is not None:
         speed_kmh = checked_speed_kmh(speed_kmh)
     elif beta is not None:
-        beta = _at_most("beta", require_positive("beta", beta),
-                        float(params.beta_from_speed_kmh(MAX_SPEED_KMH)), f"(= {MAX_SPEED_KMH:g} km/h)")
-        speed_kmh = float(params.speed_kmh_from_beta(beta))
+        speed_kmh = float(params.speed_kmh_from_beta(checked_beta(params, beta)))
     else:
         raise UserInputError("speed_kmh/beta", None, "one of them (the operating speed)")
     load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
@@ -180,7 +237,7 @@ def hopf(preset=DEFAULT_PRESET, vary: str = "beta", *, beta=None, load_kn=None, 
         raise UserInputError("vary", vary, f"one of {', '.join(_HOPF_UNIT)}")
     params = preset_params(preset)
     beta_max = float(params.beta_from_speed_kmh(MAX_SPEED_KMH))
-    beta = DEFAULT_BETA if beta is None else _at_most("beta", require_positive("beta", beta), beta_max, "")
+    beta = DEFAULT_BETA if beta is None else checked_beta(params, beta)
     load_n, xi = checked_load_n(params, load_kn), checked_damping(params, damping_ratio)
     scale, unit = _HOPF_UNIT[vary]
     rng = None
@@ -190,6 +247,7 @@ def hopf(preset=DEFAULT_PRESET, vary: str = "beta", *, beta=None, load_kn=None, 
         hi = _at_most("hi", require_positive("hi", hi if hi is not None else 0.0), top, unit)
         if hi <= lo:
             raise UserInputError("hi", hi, f"a value above `lo` ({lo:g})")
+        check_range_start(params, vary, lo)
         rng = (lo * scale, hi * scale)
     pts = hopf_points(params, vary, beta=beta, load_n=load_n, damping_ratio=xi, value_range=rng)
     at = {"beta": beta, "load": load_n, "damping": xi}
@@ -225,9 +283,7 @@ def simulate(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, load_k
     revs = checked_revolutions(revolutions)
     if revs < 4:
         raise UserInputError("revolutions", revs, "at least 4 revolutions")
-    distance_km = require_positive("distance_km", distance_km, MAX_DISTANCE_KM)
-    step_km = require_positive("step_km", step_km)
-    _check_steps(distance_km, step_km)
+    distance_km, step_km = checked_distance(distance_km, step_km)
     if plot_prefix:
         if not Path(plot_prefix).parent.exists():
             raise UserInputError("plot_prefix", plot_prefix, "a prefix in an existing directory")
@@ -307,14 +363,14 @@ def evolve(preset=DEFAULT_PRESET, speed_kmh=300.0, *, diameter_mm=None, distance
     params = preset_params(preset, wear_law)
     speed_kmh, load_n, xi, kd, nd, d_m = _wheel_inputs(params, speed_kmh, diameter_mm, load_kn,
                                                        damping_ratio, kd, nd)
-    distance_km = require_positive("distance_km", distance_km, MAX_DISTANCE_KM)
-    step_km = require_positive("step_km", step_km)
-    _check_steps(distance_km, step_km)
-    numerics = {k: require_positive(opt, v) for k, opt, v in
-                (("spinup_s", "spinup_s", spinup_s), ("kick_m", "kick_m", kick_m)) if v is not None}
+    distance_km, step_km = checked_distance(distance_km, step_km)
+    numerics = {k: require_positive(k, v, top) for k, v, top in
+                (("spinup_s", spinup_s, MAX_SPINUP_S), ("kick_m", kick_m, MAX_KICK_M)) if v is not None}
     if revolutions is not None:
         numerics["revolutions"] = checked_revolutions(revolutions)
-    rough = require_nonnegative("roughness_um", roughness_um)
+    if not -360.0 <= theta0_deg <= 360.0:
+        raise UserInputError("theta0_deg", theta0_deg, "an angle in [-360, 360] deg")
+    rough = _at_most("roughness_um", require_nonnegative("roughness_um", roughness_um), MAX_ROUGHNESS_UM, "µm")
     if int(seed) != seed or not 0 <= seed <= 2**63 - 1:
         raise UserInputError("seed", seed, "an integer >= 0 and < 2**63")
     simulation = WheelSimulation(params, growth_model or DEFAULT_GROWTH_MODEL, GrowthNumerics(**numerics),

@@ -12,7 +12,9 @@ from ..errors import UserInputError, require_nonnegative, require_positive
 from ..io.field import DIAMETER_RANGE_MM
 from ..io.paths import check_replaceable, check_writable
 from ..presets import DEFAULT_PRESET
-from .studies import DEFAULT_BETA, StudyResult, checked_damping, checked_load_n, preset_params
+from .studies import (DEFAULT_BETA, MAX_LOAD_KN, MAX_REVOLUTIONS, MAX_SPEED_KMH, MIN_SPEED_KMH, StudyResult,
+                      check_range_start, checked_beta, checked_damping, checked_distance, checked_load_n,
+                      checked_revolutions, preset_params)
 
 #: Most points of a bifurcation sweep (each simulated up and down).
 MAX_POINTS = 2001
@@ -22,6 +24,8 @@ MAX_WINDOW_S = 60.0
 MAX_GRID_POINTS = 2000
 #: Most orders of a growth map.
 MAX_ORDERS = 120
+#: Largest probe of a growth map [µm]: a probe stays a small perturbation of the round wheel.
+MAX_PROBE_UM = 10.0
 
 
 class BifurcationResult(StudyResult):
@@ -62,11 +66,11 @@ def bifurcation(preset=DEFAULT_PRESET, vary: str = "beta", lo: float = 1.0, hi: 
     out = checked_output(out, "out", ".parquet", force)
     plot = checked_output(plot, "plot", ".png", force) if plot else None
     lo = require_nonnegative("lo", lo)
-    hi = require_positive("hi", hi)
+    top = {"beta": float(params.beta_from_speed_kmh(MAX_SPEED_KMH)), "load": MAX_LOAD_KN}.get(vary)
+    hi = require_positive("hi", hi, top)
     if hi <= lo:
         raise UserInputError("hi", hi, f"a value above `lo` ({lo:g})")
-    if vary in ("beta", "load") and lo <= 0:
-        raise UserInputError("lo", lo, "a speed ratio > 0" if vary == "beta" else "a load > 0 kN")
+    check_range_start(params, vary, lo)
     if vary == "damping" and hi >= 1:
         raise UserInputError("hi", hi, "a damping ratio < 1")
     if not 3 <= points <= MAX_POINTS:
@@ -74,7 +78,7 @@ def bifurcation(preset=DEFAULT_PRESET, vary: str = "beta", lo: float = 1.0, hi: 
     if window_s > MAX_WINDOW_S:
         raise UserInputError("window_s", window_s, f"at most {MAX_WINDOW_S:g} s per point")
     res = sweep(params, vary, np.linspace(lo, hi, points),
-                beta=DEFAULT_BETA if beta is None else require_positive("beta", beta),
+                beta=DEFAULT_BETA if beta is None else checked_beta(params, beta),
                 load_n=checked_load_n(params, load_kn), damping_ratio=checked_damping(params, damping_ratio),
                 window_s=require_positive("window_s", window_s))
     write_bifurcation(out, res, params, options)
@@ -118,8 +122,8 @@ def growth_map(preset=DEFAULT_PRESET, speeds_kmh=(200.0, 250.0, 300.0, 350.0),
                "orders": orders, "probe_um": probe_um, "method": method, "wear_law": wear_law,
                "out": str(out), "plot": None if plot is None else str(plot), "force": force}
     lo, hi = DIAMETER_RANGE_MM
-    if np.any(speeds <= 0):
-        raise UserInputError("speeds_kmh", options["speeds_kmh"], "speeds > 0 km/h")
+    if np.any(speeds < MIN_SPEED_KMH) or np.any(speeds > MAX_SPEED_KMH):
+        raise UserInputError("speeds_kmh", options["speeds_kmh"], f"speeds in [{MIN_SPEED_KMH:g}, {MAX_SPEED_KMH:g}] km/h")
     if np.any((diameters < lo) | (diameters > hi)):
         raise UserInputError("diameters_mm", options["diameters_mm"], f"diameters in {lo:g}-{hi:g} mm")
     loads = (np.array([params.wheel_load_n_default]) if loads_kn is None else
@@ -134,7 +138,7 @@ def growth_map(preset=DEFAULT_PRESET, speeds_kmh=(200.0, 250.0, 300.0, 350.0),
         raise UserInputError("orders", orders, f"an integer in 1..{MAX_ORDERS}")
     if method not in ("closed-loop", "linear"):
         raise UserInputError("method", method, "one of closed-loop, linear")
-    probe = require_positive("probe_um", probe_um)
+    probe = require_positive("probe_um", probe_um, MAX_PROBE_UM)
     out = checked_output(out, "out", ".parquet", force)
     plot = checked_output(plot, "plot", ".png", force) if plot else None
     maps = growth_maps(params, speeds, diameters, loads, dampings, method=method, n_orders=orders, probe_um=probe)
@@ -166,11 +170,10 @@ def paper(preset=DEFAULT_PRESET, out="reports/paper", only=None, *, revolutions:
         bad = [s for s in names if s not in FIGURES]
         if bad:
             raise UserInputError("only", bad[0], f"one of {', '.join(FIGURES)}")
-    if int(aligned_revolutions) != aligned_revolutions or aligned_revolutions < 2:
-        raise UserInputError("aligned_revolutions", aligned_revolutions, "a whole number >= 2")
-    wear_options = {"revolutions": require_positive("revolutions", revolutions),
-                    "step_km": require_positive("step_km", step_km),
-                    "distance_km": require_positive("distance_km", distance_km),
+    if int(aligned_revolutions) != aligned_revolutions or not 2 <= aligned_revolutions <= MAX_REVOLUTIONS:
+        raise UserInputError("aligned_revolutions", aligned_revolutions, f"a whole number in 2..{MAX_REVOLUTIONS:g}")
+    distance_km, step_km = checked_distance(distance_km, step_km)
+    wear_options = {"revolutions": checked_revolutions(revolutions), "step_km": step_km, "distance_km": distance_km,
                     "growth_model": growth_model or DEFAULT_GROWTH_MODEL,
                     "aligned_revolutions": int(aligned_revolutions)}
     check_writable(out, "out", directory=True)

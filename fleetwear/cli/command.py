@@ -8,12 +8,30 @@ from typing import Callable
 @dataclass(frozen=True)
 class Command:
     """``fleetwear NAME``: ``add_arguments(parser)`` declares its options (``--json`` is
-    added for every command) and ``run(args)`` does it, returning the exit code (None: 0)."""
+    added for every command) and ``run(args)`` does it, returning the exit code (None: 0),
+    after :func:`no_empty_values`."""
 
     name: str
     help: str
     add_arguments: Callable
     run: Callable
+
+    def __post_init__(self):
+        body = self.run
+
+        def run(args):
+            no_empty_values(args)
+            return body(args)
+        object.__setattr__(self, "run", run)
+
+
+def no_empty_values(args) -> None:
+    """Refuse an option given ``--``, as in ``--trials=--``: argparse drops the ``--`` and gives the
+    option an empty list, which no option takes (``nargs="+"`` ones need a value too)."""
+    from ..errors import UserInputError
+    for dest, value in vars(args).items():
+        if isinstance(value, list) and not value:
+            raise UserInputError(dest, "--", "a value")
 
 
 def add_operating(p, speed: bool = True) -> None:

@@ -28,6 +28,7 @@ def cli_text(text: str, table: dict[str, str]) -> str:
 
 def as_cli(exc: UserInputError, table: dict[str, str]) -> str:
     """``exc``'s one line as the CLI says it: its parameter (``where``, or several joined by
-    ``/``) and every ```name``` in its text given as the flag of that name."""
-    where = "/".join(table.get(part, part) for part in str(exc.where).split("/"))
+    ``/``; a config file's key as it is) and every ```name``` in its text given as the flag of that name."""
+    where = str(exc.where) if getattr(exc, "in_config", False) else "/".join(
+        table.get(part, part) for part in str(exc.where).split("/"))
     return f"{where}: got {shown(exc.value)}, expected {cli_text(exc.expected, table)}"

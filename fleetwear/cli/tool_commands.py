@@ -92,12 +92,32 @@ def _args_bench(p):
     p.add_argument("--no-progress", action="store_true", help="no progress bar (cases done) or lines on stderr")
 
 
+MAX_BENCH_WHEELS = 2**20
+"""Largest fleet size of ``bench --sizes`` [wheels] (each size is timed on every engine)."""
+
+
+def _check_bench(args) -> None:
+    """The benchmark's numbers, each in its range, before anything is timed."""
+    from ..analysis.studies import MAX_REVOLUTIONS
+    from ..errors import UserInputError, require_positive
+    from ..taichi_runtime import MAX_THREADS
+    for n in args.sizes:
+        if not 1 <= n <= MAX_BENCH_WHEELS:
+            raise UserInputError("--sizes", n, f"fleet sizes in 1..{MAX_BENCH_WHEELS} wheels")
+    require_positive("--window", args.window, 60.0)
+    for opt, v, lo, hi in (("--threads", args.threads, 1, MAX_THREADS), ("--repeats", args.repeats, 1, 1000),
+                           ("--wear-slots", args.wear_slots, 0, int(MAX_REVOLUTIONS))):
+        if v is not None and not lo <= v <= hi:
+            raise UserInputError(opt, v, f"an integer in {lo}..{hi}")
+
+
 def cmd_bench(args):
     """Print the benchmark's one JSON object on stdout (progress on stderr)."""
     import json
     from dataclasses import replace
 
     from .. import bench
+    _check_bench(args)
     plan = bench.BenchmarkPlan(sizes=tuple(args.sizes), duration_s=args.window, threads=args.threads,
                                preset=args.preset, repeats=args.repeats, numpy_repeats=args.repeats,
                                wear_slots=args.wear_slots, per_core=not args.no_per_core)

@@ -169,15 +169,21 @@ def cmd_bifurcation(args):
 
 
 def _grid(spec: str, option: str) -> np.ndarray:
+    from ..analysis.sweeps import MAX_GRID_POINTS
     try:
         if ":" in spec:
             lo, hi, step = (float(x) for x in spec.split(":"))
             if not (step > 0 and hi >= lo):
                 raise ValueError
-            return np.arange(lo, hi + 0.5 * step, step)
-        return np.array([float(x) for x in spec.split(",") if x.strip()])
+            count = (hi - lo) / step + 1          # counted before np.arange allocates it
+        else:
+            values = [float(x) for x in spec.split(",") if x.strip()]
+            count = len(values)
     except ValueError:
         raise UserInputError(option, spec, "FROM:TO:STEP with STEP > 0, or a comma-separated list") from None
+    if not count <= MAX_GRID_POINTS:
+        raise UserInputError(option, spec, f"at most {MAX_GRID_POINTS} values (this gives {count:.4g})")
+    return np.arange(lo, hi + 0.5 * step, step) if ":" in spec else np.array(values)
 
 
 def _args_growth_map(p):

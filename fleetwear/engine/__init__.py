@@ -11,9 +11,12 @@
 ``TaichiEngine`` and ``RadauReference`` are imported lazily, so that importing this package loads
 neither Taichi nor ``scipy.integrate`` (0.2 s of a fleet run's start-up).
 """
+from .. import taichi_runtime
 from .base import DEFAULT_DT_S
 from .batch import EngineState, WheelBatch, WindowResult
 from .numpy_reference import NumpyEngine
+
+taichi_runtime.give_taichi_a_cache()       # before any module here imports Taichi
 
 __all__ = ["DEFAULT_DT_S", "EngineState", "NumpyEngine", "RadauReference", "TaichiEngine", "WheelBatch",
            "WindowResult"]

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..io.schema import N_PROFILE_BINS
 from ..physics import limit_cycle, loop_gain, stability, wear, wheel
+from .cache import cache_root, note_unkept
 from .window import MAX_MARCHED_ORDER, WheelDynamics, from_coefficients, growth_window
 TABLE_VERSION = 5
 """Bumped whenever what a cell table holds or how it is built changes (part of the cache key)."""
@@ -96,9 +97,9 @@ class CellTable:
 
 
 def cache_dir() -> Path:
-    """Where cell tables are kept: ``$FLEETWEAR_CACHE/reduced`` or ``~/.cache/fleetwear/reduced``."""
-    root = os.environ.get("FLEETWEAR_CACHE") or Path.home() / ".cache" / "fleetwear"
-    return Path(root) / "reduced"
+    """Where cell tables are kept: ``$FLEETWEAR_CACHE/reduced`` or ``~/.cache/fleetwear/reduced``
+    (:func:`fleetwear.growth.cache.cache_root`)."""
+    return cache_root() / "reduced"
 
 
 def cell_key(params, grid: ReducedGrid, node) -> str:
@@ -246,13 +247,13 @@ class ReducedTables:
                 missing.append((key, node))
         if missing:
             built = build_cells(self.params, self.grid, [node for _, node in missing], self.reference, engine)
-            folder.mkdir(parents=True, exist_ok=True)
             for (key, _), cell in zip(missing, built):
                 self.cells[key] = cell
                 try:
+                    folder.mkdir(parents=True, exist_ok=True)
                     cell.save(folder / f"{key}.npz")
-                except OSError:
-                    pass                  # a read-only cache only costs a rebuild
+                except OSError as exc:
+                    note_unkept(folder, exc)      # a read-only cache only costs a rebuild
             self.built += len(built)
         return [self.cells[key] for key in keys]
 

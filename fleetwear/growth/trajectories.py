@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..streams import uniforms
+from .cache import cache_root, note_unkept
 from .window import MAX_MARCHED_ORDER
 
 TABLE_VERSION = 1
@@ -229,9 +230,9 @@ def build_trajectories(params, reference, nodes, step_km: float, n_steps: int, n
 
 
 def cache_dir() -> Path:
-    """Where node tables are kept: ``$FLEETWEAR_CACHE/trajectories`` or ``~/.cache/fleetwear/trajectories``."""
-    root = os.environ.get("FLEETWEAR_CACHE") or Path.home() / ".cache" / "fleetwear"
-    return Path(root) / "trajectories"
+    """Where node tables are kept: ``$FLEETWEAR_CACHE/trajectories`` or ``~/.cache/fleetwear/trajectories``
+    (:func:`fleetwear.growth.cache.cache_root`)."""
+    return cache_root() / "trajectories"
 
 
 @dataclass
@@ -288,15 +289,16 @@ class TrajectoryCache:
         folder = cache_dir()
         try:
             folder.mkdir(parents=True, exist_ok=True)
-        except OSError:
-            folder = None                      # an unwritable cache only costs a rebuild
+        except OSError as exc:
+            note_unkept(folder, exc)           # an unwritable cache only costs a rebuild
+            folder = None
         for nd, tab in zip(nodes, tables):
             key = self.key(nd)
             self.tables[key] = tab
             if folder is not None:
                 try:
                     tab.save(folder / f"{key}.npz")
-                except OSError:
-                    pass
+                except OSError as exc:
+                    note_unkept(folder, exc)
         self.built += len(nodes)
         self.build_wheel_steps += len(nodes) * self.n_steps

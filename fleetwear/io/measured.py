@@ -7,6 +7,7 @@ angle grid (a least-squares Fourier series). The forms, the resampling and the c
 """
 from __future__ import annotations
 
+import datetime
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import pandas as pd
 
 from ..errors import UserInputError
 from ..physics.wheel import DIAMETER_RANGE_MM
+from .schema import N_PROFILE_BINS
 
 COMMON = ("wheel_id", "measured_at", "distance_km", "diameter_mm")
 ANGLE_COLUMNS = (*COMMON, "angle_deg", "radius_deviation_um")
@@ -28,6 +30,10 @@ MAX_GAP_DEG = 30.0
 
 MIN_ANGLES = 16
 """Fewest samples of a revolution in the angle form."""
+
+MAX_ORDER = N_PROFILE_BINS // 2 - 1
+"""Highest order of the order form: the model's grid of K bins holds orders below K/2 (its Nyquist
+order); a higher one would come back as another order (aliased)."""
 
 
 @dataclass(frozen=True)
@@ -73,11 +79,15 @@ def read_measurements(path, allow_empty: bool = False) -> pd.DataFrame:
         df[c] = v
     for c in ("wheel_id",) + (("order",) if form == "order" else ()):
         v = df[c].to_numpy()
-        bad = (v != np.round(v)) | (v < (1 if c == "order" else 0))
+        top = MAX_ORDER if c == "order" else 2 ** 62
+        bad = (v != np.round(v)) | (v < (1 if c == "order" else 0)) | (v > top)
         if bad.any():
             i = int(np.argmax(bad))
-            raise _bad(path, i + 2, c, v[i], "a whole number" + (" >= 1" if c == "order" else " >= 0"))
+            raise _bad(path, i + 2, c, v[i], f"a whole number in 1..{MAX_ORDER} (orders below the model grid's "
+                       f"Nyquist order {N_PROFILE_BINS // 2}; a higher one would alias)" if c == "order"
+                       else "a whole number >= 0")
         df[c] = v.astype(np.int64)
+    df["measured_at"] = [_date(path, i + 2, v) for i, v in enumerate(df["measured_at"])]
     if len(df) == 0 and not allow_empty:
         raise UserInputError(str(path), "no rows", "at least one measured wheel (an empty survey: "
                              "allow_empty=True, or no `initial_profiles`)")
@@ -111,6 +121,15 @@ def read_measurements(path, allow_empty: bool = False) -> pd.DataFrame:
         _check_coverage(path, df)
     df.attrs["form"] = form
     return df
+
+
+def _date(path, row, v) -> str:
+    """A campaign date (``2026-03-14``), as ISO text (so that campaigns sort by date)."""
+    try:
+        return datetime.date.fromisoformat(str(v).strip()).isoformat()
+    except ValueError:
+        raise _bad(path, row, "measured_at", None if pd.isna(v) else v,
+                   "a date YYYY-MM-DD (ISO 8601), e.g. 2026-03-14") from None
 
 
 def _check_coverage(path, df):

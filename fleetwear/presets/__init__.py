@@ -28,6 +28,44 @@ WEAR_LAW_CHOICES = ("force", "work")
 eq. 1, ``Δr ∝ |Fτ Vr| / Vb`` (:mod:`fleetwear.physics.wear`)."""
 
 
+PHYSICAL_RANGES: dict[str, tuple[float, float, str]] = {
+    "modal_mass_kg": (0.0, 1e4, "a whole wheelset weighs some 2 t"),
+    "natural_frequency_hz": (0.0, 2e4, "the audible range; polygon modes lie below 2 kHz"),
+    "damping_ratio_default": (0.0, 0.999, "a damping ratio below 1"),
+    "sigma0_n_per_m": (0.0, 1e14, "the bristles are no stiffer than the steel's contact"),
+    "sigma1_n_s_per_m": (0.0, 1e12, "bristle damping"),
+    "sigma2_n_s_per_m": (0.0, 1e12, "viscous friction"),
+    "sigma3_n_per_m": (0.0, 1e14, "the bristles are no stiffer than the steel's contact"),
+    "stribeck_speed_m_s": (0.0, 100.0, "a sliding speed"),
+    "stribeck_exponent": (0.0, 10.0, "the Stribeck curve's shape"),
+    "mu_static": (0.0, 2.0, "friction coefficients of steel on steel stay below 1"),
+    "mu_sliding": (0.0, 2.0, "friction coefficients of steel on steel stay below 1"),
+    "slip_ratio": (0.0, 1.0, "Vb / V = sin psi"),
+    "friction_load_factor": (0.0, 1.0, "sin psi"),
+    "wheel_load_n_default": (1e3, 5e5, "a static wheel load of 1-500 kN, as a study's load_kn"),
+    "diameter_m_default": (0.6, 1.3, "a wheel diameter of 600-1300 mm"),
+    "beta_reference_speed_kmh": (1.0, 600.0, "a train speed of 1-600 km/h"),
+    "dynamic_load_coefficient_default": (0.0, 0.999, "kd below 1, as a study's kd"),
+    "dynamic_load_ratio_default": (0.0, 256.0, "load cycles per revolution up to the profile grid's Nyquist order"),
+    "wear_coefficient_kg_per_n_m": (0.0, 1e-6, "a million times the calibrated wear"),
+    "wear_density_kg_per_m3": (0.0, 25000.0, "no metal is denser than osmium (22,590 kg/m^3)"),
+    "wear_band_width_m": (0.0, 0.2, "the tread is some 0.14 m wide"),
+    "unsprung_mass_kg": (0.0, 1e4, "a whole wheelset weighs some 2 t"),
+    "rail_bending_stiffness_n_m2": (0.0, 1e9, "a 60 kg/m rail has EI = 6.6e6 N m^2"),
+    "rail_mass_kg_per_m": (0.0, 200.0, "the heaviest rails weigh 77 kg/m"),
+    "pad_stiffness_n_per_m": (0.0, 1e11, "rail pads are softer than the steel's contact"),
+    "pad_damping_n_s_per_m": (0.0, 1e9, "rail pad damping"),
+    "support_spacing_m": (0.0, 5.0, "sleepers lie 0.6-0.7 m apart"),
+    "rail_head_radius_m": (0.0, 100.0, "a rail head's crown radius, 0.3 m"),
+    "youngs_modulus_pa": (0.0, 1.5e12, "diamond's is 1.2e12 Pa"),
+    "poisson_ratio": (0.0, 0.4999, "below 0.5"),
+    "contact_stiffness_n_per_m": (0.0, 1e12, "a wheel-rail contact's is some 1e9 N/m"),
+}
+"""The physical range of every numeric field (low, high, why), checked when a preset is made
+(a file, ``physics.overrides``, ``calibrate``'s bounds): a value beyond it is a slip of units,
+and it would fail late in the dynamics (``docs/reliability.md``, "Bad inputs tried")."""
+
+
 @dataclass(frozen=True)
 class WheelRailParameters:
     """Parameters of the lateral self-excited wheel model (Dong & Cao 2022, Sections 3-4).
@@ -89,7 +127,7 @@ class WheelRailParameters:
         positive = {"modal_mass_kg", "natural_frequency_hz", "sigma0_n_per_m",
                     "stribeck_speed_m_s", "stribeck_exponent", "slip_ratio",
                     "friction_load_factor", "wheel_load_n_default", "diameter_m_default",
-                    "beta_reference_speed_kmh", "unsprung_mass_kg", "rail_bending_stiffness_n_m2",
+                    "beta_reference_speed_kmh", "unsprung_mass_kg", "rail_bending_stiffness_n_m2", "wear_band_width_m",
                     "rail_mass_kg_per_m", "support_spacing_m", "rail_head_radius_m",
                     "youngs_modulus_pa"}
         for f in fields(self):
@@ -104,6 +142,10 @@ class WheelRailParameters:
                 raise UserInputError(f"preset {self.name!r}: {f.name}", v, "a number >= 0")
         if not self.poisson_ratio < 0.5:
             raise UserInputError(f"preset {self.name!r}: poisson_ratio", self.poisson_ratio, "a number in [0, 0.5)")
+        for name, (lo, hi, why) in PHYSICAL_RANGES.items():
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise UserInputError(f"preset {self.name!r}: {name}", v, f"a number in [{lo:g}, {hi:g}] ({why})")
 
     # -- derived quantities -------------------------------------------------------------
     @property

@@ -14,7 +14,7 @@ import math
 
 from ...errors import UserInputError
 from ...physics.wheel import DIAMETER_RANGE_MM
-from .defaults import SHARE_TOLERANCE
+from .defaults import LAST_RUN_DAY, MAX_STEPS, SHARE_TOLERANCE
 
 
 def quoted_key(k: str) -> str:
@@ -131,3 +131,24 @@ def share_fractions(where: str, v, n: int, of: str, normalise: bool = True) -> t
         raise UserInputError(where, v, f"shares that sum to 1 (they sum to {total:.6g}; "
                                        f"tolerance {SHARE_TOLERANCE:g})")
     return tuple(s / total for s in shares) if normalise else tuple(shares)
+
+
+def run_end(where: str, value, start: datetime.date | None, horizon_km: float, daily_km) -> None:
+    """Refuse a run whose last day, ``start`` (None: today, UTC) + ``horizon_km`` at the lowest
+    daily mileage a trainset can draw (``daily_km``, a distribution), comes after
+    :data:`LAST_RUN_DAY` (the date arithmetic of its report would overflow late)."""
+    first = start or datetime.datetime.now(datetime.timezone.utc).date()
+    lowest = daily_km.drawn_range()[0]
+    days = horizon_km / lowest if lowest > 0 else math.inf
+    if not days <= (LAST_RUN_DAY - first).days:
+        raise UserInputError(where, value, f"a run that ends by {LAST_RUN_DAY.isoformat()}: {horizon_km:g} km "
+                             f"from {first.isoformat()} at the lowest daily mileage a trainset can draw "
+                             f"(operation.daily_km, {lowest:.4g} km) take {days:.4g} days")
+
+
+def run_steps(where: str, value, horizon_km: float, step_km: float) -> None:
+    """Refuse more than :data:`MAX_STEPS` mileage steps over the horizon."""
+    steps = horizon_km / step_km
+    if steps > MAX_STEPS:
+        raise UserInputError(where, value, f"at most {MAX_STEPS} steps: a horizon of {horizon_km:g} km in steps "
+                             f"of {step_km:g} km is {steps:.4g}")

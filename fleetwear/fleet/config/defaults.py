@@ -10,9 +10,12 @@ This module imports nothing from :mod:`fleetwear.fleet`, so every fleet module m
 from __future__ import annotations
 
 import copy
+import datetime
 from dataclasses import dataclass
 from typing import Any
 
+from ...analysis.studies import (MAX_LOAD_KN, MAX_ROUGHNESS_UM, MAX_SPEED_KMH, MAX_STUDY_STEPS, MIN_LOAD_KN,
+                                MIN_SPEED_KMH)
 from ...io.schema import N_ORDER_LEVELS
 from ...presets import DEFAULT_PRESET
 
@@ -51,6 +54,31 @@ MAX_AUDIT_WHEELS = 1000
 
 MAX_WINDOW_REVOLUTIONS = 1000
 """Largest ``run.window_revolutions``: a window's force history grows with it."""
+
+MAX_STEPS = MAX_STUDY_STEPS
+"""Most mileage steps of a run (``horizon_km / step_km``), and the largest ``run.checkpoint_every``:
+each step writes rows and a shard's parts, as a single-wheel study's steps are bounded too."""
+
+MAX_CARS_PER_TRAINSET = 1000
+"""Largest ``fleet.cars_per_trainset`` (the longest trains run have had some 700 cars)."""
+
+MAX_WHEELS_PER_CAR = 100
+"""Largest ``fleet.wheels_per_car`` (the largest heavy-load cars run on 36 axles, 72 wheels)."""
+
+MAX_DAILY_KM = 24 * MAX_SPEED_KMH
+"""Largest daily mileage a trainset can draw (``operation.daily_km``) [km]: a day at the highest speed."""
+
+MAX_RESIDUAL_ROUGHNESS_UM = MAX_ROUGHNESS_UM
+"""Largest residual roughness rms a reprofiling can leave (``maintenance.residual_roughness_um``) [µm]:
+100 µm rms is 40 dB re 1 µm, far above the levels at which wheels are reprofiled (10-20 dB)."""
+
+LEVEL_RANGE_DB = (-60.0, 70.0)
+"""Polygon levels a threshold can be set at (``maintenance.threshold_db``, ``watch_level_db``)
+[dB re 1 µm]: 1 nm to 3 mm, the largest deviation a measurement is read as (``io.measured``)."""
+
+LAST_RUN_DAY = datetime.date(2999, 12, 31)
+"""A run's last day (``run.start_date`` + the horizon at the lowest daily mileage) must come by this
+date: the report dates events and due dates after it, and Python's calendar ends in 9999."""
 
 OVERRIDE_KEYS = ("fleet.wheels", "run.horizon_km", "run.seed", "run.threads", "run.shard_wheels", "run.audit_wheels")
 """Key paths that :meth:`FleetConfig.with_overrides` (the CLI) can change."""

@@ -11,6 +11,8 @@ import difflib
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ...errors import UserInputError
 from .checks import as_list, check_keys, number, positive, share_fractions
 
@@ -27,7 +29,12 @@ _DIST_KEYS = {
 """Required and optional keys of each distribution kind (besides ``dist``)."""
 
 MIN_TRUNCATED_MASS = 1e-9
-"""A truncation window [low, high] must hold more than this probability of the distribution."""
+"""A truncation window [low, high] must hold more than this probability of the distribution;
+also the share of the draws a physical bound may leave out (:meth:`Distribution.reach`)."""
+
+DRAW_EXTREMES = (2.0 ** -54, 1.0 - 2.0 ** -53)
+"""The smallest and largest uniforms of the keyed streams (:func:`fleetwear.streams.uniforms`),
+so :meth:`Distribution.drawn_range` is the range a draw can take, tails included."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +113,51 @@ class Distribution:
         a, b = self._standard_bounds()
         return float(ndtr(b) - ndtr(a))
 
+    def quantile(self, u) -> np.ndarray:
+        """The inverse CDF at ``u`` in (0, 1) (float64, the shape of ``u``): how every draw is made
+        (:func:`fleetwear.fleet.run.sampling.distribution_ppf`).
+
+        * ``fixed``: the value; ``uniform``: ``low + (high - low) u``;
+        * ``normal``: ``mean + sd ndtri(u)``, or with ``low``/``high`` the truncated normal
+          (``scipy.stats.truncnorm.ppf``);
+        * ``lognormal``: ``median * exp(sigma * Z)``, Z standard normal from ``u``, truncated to
+          the window of ``ln low .. ln high`` when given;
+        * ``choice``: the first value whose cumulative share exceeds ``u``.
+        """
+        u = np.asarray(u, dtype=float)
+        if self.dist == "fixed":
+            return np.full(u.shape, self.value, dtype=float)
+        if self.dist == "uniform":
+            return self.low + (self.high - self.low) * u
+        if self.dist == "choice":
+            cum = np.cumsum(self.shares)
+            idx = np.minimum(np.searchsorted(cum, u, side="right"), len(cum) - 1)
+            return np.asarray(self.values, dtype=float)[idx]
+        truncated = self.low is not None or self.high is not None
+        if truncated:
+            from scipy.stats import truncnorm
+            a, b = self._standard_bounds()
+            z = truncnorm.ppf(u, a, b)
+        else:
+            from scipy.special import ndtri
+            z = ndtri(u)
+        with np.errstate(over="ignore"):
+            x = self.mean + self.sd * z if self.dist == "normal" else self.median * np.exp(self.sigma * z)
+        if truncated:  # guard the ends against round-off in the inverse CDF
+            x = np.clip(x, -np.inf if self.low is None else self.low, np.inf if self.high is None else self.high)
+        return np.asarray(x, dtype=float)
+
+    def reach(self, tail: float = MIN_TRUNCATED_MASS) -> tuple[float, float]:
+        """The values that a share ``tail`` of the draws falls below and above (a physical bound
+        holds for all draws but these: a normal or lognormal tail is unbounded)."""
+        lo, hi = self.quantile([tail, 1.0 - tail])
+        return float(lo), float(hi)
+
+    def drawn_range(self) -> tuple[float, float]:
+        """The smallest and largest value a keyed draw can take (:data:`DRAW_EXTREMES`)."""
+        lo, hi = self.quantile(DRAW_EXTREMES)
+        return float(lo), float(hi)
+
     def scaled(self, factor: float) -> "Distribution":
         """The distribution of ``factor * x`` (factor > 0)."""
         def s(v):
@@ -127,12 +179,15 @@ class Distribution:
 
 def parse_distribution(spec, where: str = "distribution", domain=(-math.inf, math.inf),
                        domain_text: str | None = None, open_low: bool = False,
-                       open_high: bool = False, also: str = "", normalise: bool = True) -> Distribution:
+                       open_high: bool = False, also: str = "", normalise: bool = True,
+                       at_most: float | None = None, at_most_text: str = "") -> Distribution:
     """Check a distribution spec (a TOML inline table, or a bare number for ``fixed``).
 
     ``domain`` is the range every sample must fall in (``open_low``/``open_high`` exclude
     its ends); a spec whose support leaves it is rejected, e.g. a normal load without a
-    lower truncation ``low`` (it could give negative loads). ``normalise=False`` takes
+    lower truncation ``low`` (it could give negative loads). ``at_most``: a physical bound that
+    all draws but a share :data:`MIN_TRUNCATED_MASS` must keep (a tail may pass it, a spec whose
+    draws are kilometres may not); ``at_most_text`` says why. ``normalise=False`` takes
     ``choice`` shares as written (they were normalised before; see ``[resolved]``).
     """
     kinds = ", ".join(DISTRIBUTIONS)
@@ -158,7 +213,28 @@ def parse_distribution(spec, where: str = "distribution", domain=(-math.inf, mat
                                      f"a value (a {kind} distribution needs {', '.join(required)})")
         d = _build_distribution(kind, spec, where, normalise)
     _check_support(d, spec, where, domain, domain_text, open_low, open_high)
+    if at_most is not None:
+        _check_reach(d, spec, where, at_most, at_most_text)
     return d
+
+
+def _check_reach(d: Distribution, spec, where: str, at_most: float, why: str) -> None:
+    """Reject ``d`` if more than a share :data:`MIN_TRUNCATED_MASS` of its draws, or its truncation
+    ``high``, lie above ``at_most``, naming the key that puts them there."""
+    top = d.reach()[1]
+    if top <= at_most and (d.high is None or d.high <= at_most):
+        return
+    if not isinstance(spec, dict):
+        raise UserInputError(where, spec, f"at most {at_most:g}: {why}")
+    if d.high is not None and d.high > at_most:
+        key = "high"
+    else:
+        key = {"fixed": "value", "choice": "values"}.get(d.dist) or (
+            ("mean" if d.mean > at_most else "sd") if d.dist == "normal" else
+            ("median" if d.median > at_most else "sigma"))
+    tail = (f" (1 draw in {1 / MIN_TRUNCATED_MASS:.0e} reaches {top:.4g}; or truncate with 'high')"
+            if d.dist in ("normal", "lognormal") and key != "high" else "")
+    raise UserInputError(f"{where}.{key}", spec.get(key), f"draws of at most {at_most:g}: {why}{tail}")
 
 
 def _check_support(d: Distribution, spec, where: str, domain, domain_text, open_low, open_high) -> None:

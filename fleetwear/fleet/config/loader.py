@@ -22,10 +22,13 @@ from pathlib import Path
 from ...errors import UserInputError
 from ...presets import WheelRailParameters, dump_toml, load_preset_file, resolve_preset
 from ...taichi_runtime import MAX_THREADS
+from ...growth.trajectories import SPEED_SCATTER_LIMIT_SD
 from .checks import (as_bool, as_list, as_string, as_table, calendar_date, check_keys, integer, nonnegative,
-                     number, positive, quoted_key, share_fractions, wheel_diameter)
-from .defaults import (ASSUMED_DEFAULTS, DEFAULTS, MAX_AUDIT_WHEELS, MAX_HORIZON_KM, MAX_ORDER, MAX_SEED, MAX_WHEELS,
-                       MAX_WINDOW_REVOLUTIONS, OVERRIDE_KEYS, SHARE_TOLERANCE)
+                     number, positive, quoted_key, run_end, run_steps, share_fractions, wheel_diameter)
+from .defaults import (ASSUMED_DEFAULTS, DEFAULTS, LEVEL_RANGE_DB, MAX_AUDIT_WHEELS, MAX_CARS_PER_TRAINSET,
+                       MAX_DAILY_KM, MAX_HORIZON_KM, MAX_LOAD_KN, MAX_ORDER, MAX_RESIDUAL_ROUGHNESS_UM, MAX_SEED,
+                       MAX_SPEED_KMH, MAX_STEPS, MAX_WHEELS, MAX_WHEELS_PER_CAR, MAX_WINDOW_REVOLUTIONS,
+                       MIN_LOAD_KN, MIN_SPEED_KMH, OVERRIDE_KEYS, SHARE_TOLERANCE)
 from .distributions import Distribution, parse_distribution
 from .schema import (FleetConfig, FleetSection, MaintenanceSection, OperationSection, PhysicsSection,
                      RouteConfig, RunSection)
@@ -66,7 +69,16 @@ def config_from_dict(data: dict, name: str = "fleet", base_dir=None, source: str
 
 def parse_config(text: str, name: str = "fleet", base_dir=None, source: str = "<string>") -> FleetConfig:
     """Check fleet TOML ``text``; ``name`` is the default of the ``name`` key and
-    ``base_dir`` resolves a relative ``physics.preset`` path (default: the working directory)."""
+    ``base_dir`` resolves a relative ``physics.preset`` path (default: the working directory).
+    Its errors are marked ``in_config``: their ``where`` is a key of the file, never a CLI flag."""
+    try:
+        return _parse_config(text, name, base_dir, source)
+    except UserInputError as exc:
+        exc.in_config = True                   # `name` is the file's key, not calibrate's --name
+        raise
+
+
+def _parse_config(text: str, name: str, base_dir, source: str) -> FleetConfig:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -88,6 +100,8 @@ def parse_config(text: str, name: str = "fleet", base_dir=None, source: str = "<
     maintenance = _parse_maintenance(as_table("maintenance", data.get("maintenance", {})), fleet, used,
                                      normalise)
     run = _parse_run(as_table("run", data.get("run", {})), operation, maintenance, used)
+    length = physics.tables.length_km          # a table's steps are run.step_km long
+    run_steps("physics.tables.length_km", length, length, run.step_km)
     raw_assumptions = as_table("assumptions", data.get("assumptions", {}))
     assumptions = tuple((k, as_string(f"assumptions.{quoted_key(k)}", v)) for k, v in raw_assumptions.items())
     overrides: tuple = ()
@@ -177,9 +191,12 @@ def _parse_tables(raw) -> "TrajectoryGrid":
     t = as_table("physics.tables", raw)
     check_keys("physics.tables", t, ("diameter_step_mm", "realizations", "length_km"))
     grid = TrajectoryGrid()
+    raw = t.get("diameter_step_mm", grid.diameter_step_mm)
+    step = positive("physics.tables.diameter_step_mm", raw, maximum=100.0)
+    if step < 0.1:          # a finer step than a lathe sets diameters: a lattice without end
+        raise UserInputError("physics.tables.diameter_step_mm", raw, "a spacing in [0.1, 100] mm")
     return TrajectoryGrid(
-        diameter_step_mm=positive("physics.tables.diameter_step_mm", t.get("diameter_step_mm", grid.diameter_step_mm),
-                                  maximum=100.0),
+        diameter_step_mm=step,
         realizations=integer("physics.tables.realizations", t.get("realizations", grid.realizations), 1, 16),
         length_km=positive("physics.tables.length_km", t.get("length_km", grid.length_km), maximum=MAX_HORIZON_KM))
 
@@ -188,13 +205,16 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
     check_keys("fleet", t, ("wheels", "trainsets", "cars_per_trainset", "wheels_per_car",
                             "new_diameter_mm", "scrap_diameter_mm", "initial_diameter_mm",
                             "load_n", "damping_ratio", "car_load_n", "initial_age_km"))
-    cars = integer("fleet.cars_per_trainset", _get(t, "fleet.cars_per_trainset", used), 1)
-    wpc = integer("fleet.wheels_per_car", _get(t, "fleet.wheels_per_car", used), 1)
+    cars = integer("fleet.cars_per_trainset", _get(t, "fleet.cars_per_trainset", used), 1, MAX_CARS_PER_TRAINSET)
+    wpc = integer("fleet.wheels_per_car", _get(t, "fleet.wheels_per_car", used), 1, MAX_WHEELS_PER_CAR)
     per_train = cars * wpc
     if "trainsets" in t:
         trainsets = integer("fleet.trainsets", t["trainsets"], 1, MAX_WHEELS)
         wheels = trainsets * per_train
-        if "wheels" in t and integer("fleet.wheels", t["wheels"], 1) != wheels:
+        if wheels > MAX_WHEELS:
+            raise UserInputError("fleet.trainsets", t["trainsets"], f"a fleet of at most {MAX_WHEELS} wheels "
+                                 f"(trainsets x cars_per_trainset x wheels_per_car = {wheels})")
+        if "wheels" in t and integer("fleet.wheels", t["wheels"], 1, MAX_WHEELS) != wheels:
             raise UserInputError("fleet.wheels", t["wheels"],
                                  f"trainsets x cars_per_trainset x wheels_per_car = {wheels} "
                                  "(or leave out one of fleet.wheels / fleet.trainsets)")
@@ -222,9 +242,12 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
                                                  f"fleet.new_diameter_mm] = [{scrap:g}, {new:g}] mm",
                                      also="or the string \"new\"", normalise=normalise)
 
+    min_load_n, max_load_n = MIN_LOAD_KN * 1e3, MAX_LOAD_KN * 1e3
     load = parse_distribution(_get(t, "fleet.load_n", used, params=params), "fleet.load_n",
-                              domain=(0.0, math.inf), domain_text="wheel loads > 0 N", open_low=True,
-                              normalise=normalise)
+                              domain=(min_load_n, math.inf),
+                              domain_text=f"wheel loads > 0 N, of at least {min_load_n:g} N (a wheel on the rail)",
+                              normalise=normalise, at_most=max_load_n,
+                              at_most_text="static wheel loads [N], as a study's load_kn (high-speed wheels carry 60-90 kN)")
     car_load = None
     if "car_load_n" in t:
         where = "fleet.car_load_n"
@@ -232,7 +255,9 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
         if len(lst) != cars:
             raise UserInputError(where, t["car_load_n"],
                                  f"a list of {cars} loads [N], one per car (fleet.cars_per_trainset)")
-        car_load = tuple(positive(f"{where}[{i}]", v) for i, v in enumerate(lst))
+        car_load = tuple(positive(f"{where}[{i}]", v, maximum=max_load_n) for i, v in enumerate(lst))
+        if min(car_load) < min_load_n:
+            raise UserInputError(where, t["car_load_n"], f"loads in [{min_load_n:g}, {max_load_n:g}] N")
 
     xi0 = params.damping_ratio_default
     if "damping_ratio" not in t and not xi0 > 0:
@@ -255,10 +280,14 @@ def _parse_fleet(t: dict, params: WheelRailParameters, used: list, normalise: bo
 
 def _parse_operation(t: dict, used: list, normalise: bool = True) -> OperationSection:
     check_keys("operation", t, ("daily_km", "routes", "route_shares", "speed_hold_km"))
-    hold = positive("operation.speed_hold_km", _get(t, "operation.speed_hold_km", used), maximum=MAX_HORIZON_KM)
+    hold_raw = _get(t, "operation.speed_hold_km", used)
+    hold = positive("operation.speed_hold_km", hold_raw, maximum=MAX_HORIZON_KM)
+    if hold < 1.0:              # the k-th hold of a step: a period index that outgrows 64 bits
+        raise UserInputError("operation.speed_hold_km", hold_raw, f"a distance in [1, {MAX_HORIZON_KM:g}] km")
     daily = parse_distribution(_get(t, "operation.daily_km", used), "operation.daily_km",
                                domain=(0.0, math.inf), domain_text="daily mileages > 0 km",
-                               open_low=True, normalise=normalise)
+                               open_low=True, normalise=normalise, at_most=MAX_DAILY_KM,
+                               at_most_text=f"daily mileages [km]: a day at {MAX_SPEED_KMH:g} km/h")
 
     routes_t = as_table("operation.routes", t.get("routes", {}))
     if "routes" in t and not routes_t:          # an empty table is a mistake, not a wish for the default
@@ -273,7 +302,11 @@ def _parse_operation(t: dict, used: list, normalise: bool = True) -> OperationSe
         if "speeds_kmh" not in rt:
             raise UserInputError(f"{where}.speeds_kmh", None, "a list of cruise speeds [km/h]")
         speeds = as_list(f"{where}.speeds_kmh", rt["speeds_kmh"], nonempty=True)
-        speeds = tuple(positive(f"{where}.speeds_kmh[{i}]", v) for i, v in enumerate(speeds))
+        speeds = tuple(positive(f"{where}.speeds_kmh[{i}]", v, maximum=MAX_SPEED_KMH) for i, v in enumerate(speeds))
+        if min(speeds) < MIN_SPEED_KMH:          # the range of a study's speed_kmh
+            i = speeds.index(min(speeds))
+            raise UserInputError(f"{where}.speeds_kmh[{i}]", speeds[i],
+                                 f"a speed in [{MIN_SPEED_KMH:g}, {MAX_SPEED_KMH:g}] km/h")
         if "shares" in rt:
             shares = share_fractions(f"{where}.shares", rt["shares"], len(speeds), "speeds_kmh", normalise)
         elif len(speeds) == 1:
@@ -281,7 +314,13 @@ def _parse_operation(t: dict, used: list, normalise: bool = True) -> OperationSe
         else:
             raise UserInputError(f"{where}.shares", None,
                                  f"a list of {len(speeds)} distance shares, one per speed in speeds_kmh")
-        sd = nonnegative(f"{where}.speed_sd_kmh", _get(rt, "operation.routes.<route>.speed_sd_kmh", used))
+        sd_raw = _get(rt, "operation.routes.<route>.speed_sd_kmh", used)
+        sd = nonnegative(f"{where}.speed_sd_kmh", sd_raw)
+        top = (MAX_SPEED_KMH - max(speeds)) / SPEED_SCATTER_LIMIT_SD   # the draws reach speed + 3 sd
+        if sd > top:
+            raise UserInputError(f"{where}.speed_sd_kmh", sd_raw, f"a scatter in [0, {top:g}] km/h: the route's "
+                                 f"fastest speed {max(speeds):g} km/h + {SPEED_SCATTER_LIMIT_SD:g} sd stays "
+                                 f"<= {MAX_SPEED_KMH:g} km/h")
         routes.append(RouteConfig(name=rname, speeds_kmh=speeds, shares=shares, speed_sd_kmh=sd))
     names = [r.name for r in routes]
 
@@ -313,8 +352,8 @@ def _parse_maintenance(t: dict, fleet: FleetSection, used: list, normalise: bool
     check_keys("maintenance", t, ("interval_km", "threshold_db", "threshold_orders",
                                   "cut_margin_mm", "residual_roughness_um",
                                   "replacement_diameter_mm", "watch_level_db", "watch_share"))
-    interval = positive("maintenance.interval_km", t["interval_km"]) if "interval_km" in t else None
-    threshold = number("maintenance.threshold_db", t["threshold_db"]) if "threshold_db" in t else None
+    interval = positive("maintenance.interval_km", t["interval_km"], MAX_HORIZON_KM) if "interval_km" in t else None
+    threshold = _level_db("maintenance.threshold_db", t["threshold_db"]) if "threshold_db" in t else None
     if interval is None and threshold is None:
         raise UserInputError("maintenance", t,
                              "at least one of maintenance.interval_km (reprofile every so many km) "
@@ -335,15 +374,18 @@ def _parse_maintenance(t: dict, fleet: FleetSection, used: list, normalise: bool
                              f"a radial margin below half the usable diameter range ({span:g} mm)")
     residual = parse_distribution(_get(t, "maintenance.residual_roughness_um", used),
                                   "maintenance.residual_roughness_um", domain=(0.0, math.inf),
-                                  domain_text="amplitudes >= 0 µm", normalise=normalise)
+                                  domain_text="amplitudes >= 0 µm", normalise=normalise,
+                                  at_most=MAX_RESIDUAL_ROUGHNESS_UM,
+                                  at_most_text="residual roughness rms [µm] (40 dB re 1 µm: a reprofiled "
+                                               "wheel is well below the 10-20 dB that get it reprofiled)")
     rep_raw = _get(t, "maintenance.replacement_diameter_mm", used, new=fleet.new_diameter_mm)
     rep = wheel_diameter("maintenance.replacement_diameter_mm", rep_raw)
     if not fleet.scrap_diameter_mm < rep <= fleet.new_diameter_mm:
         raise UserInputError("maintenance.replacement_diameter_mm", rep_raw,
                              f"a diameter in ({fleet.scrap_diameter_mm:g}, {fleet.new_diameter_mm:g}] mm "
                              "(above fleet.scrap_diameter_mm, at most fleet.new_diameter_mm)")
-    watch = number("maintenance.watch_level_db",
-                   _get(t, "maintenance.watch_level_db", used, threshold=threshold))
+    watch = _level_db("maintenance.watch_level_db",
+                      _get(t, "maintenance.watch_level_db", used, threshold=threshold))
     share_raw = _get(t, "maintenance.watch_share", used)
     share = number("maintenance.watch_share", share_raw)
     if not 0.0 <= share <= 1.0:
@@ -352,6 +394,14 @@ def _parse_maintenance(t: dict, fleet: FleetSection, used: list, normalise: bool
     return MaintenanceSection(interval_km=interval, threshold_db=threshold, threshold_orders=(lo, hi),
                               cut_margin_mm=margin, residual_roughness_um=residual,
                               replacement_diameter_mm=rep, watch_level_db=watch, watch_share=share)
+
+
+def _level_db(where: str, v) -> float:
+    """A polygon level in :data:`LEVEL_RANGE_DB` [dB re 1 µm]."""
+    x, (lo, hi) = number(where, v), LEVEL_RANGE_DB
+    if not lo <= x <= hi:
+        raise UserInputError(where, v, f"a level in [{lo:g}, {hi:g}] dB re 1 µm (1 nm to 3 mm)")
+    return x
 
 
 def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSection,
@@ -374,6 +424,7 @@ def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSec
     step = positive("run.step_km", step_raw)
     if step > horizon:
         raise UserInputError("run.step_km", step_raw, f"a step <= the horizon ({horizon:g} km)")
+    run_steps("run.step_km", step_raw, horizon, step)
     if maintenance.interval_km is not None and step > maintenance.interval_km:
         raise UserInputError("run.step_km", step_raw,
                              f"a step <= maintenance.interval_km ({maintenance.interval_km:g} km), "
@@ -381,9 +432,14 @@ def _parse_run(t: dict, operation: OperationSection, maintenance: MaintenanceSec
     window = integer("run.window_revolutions", _get(t, "run.window_revolutions", used), 1, MAX_WINDOW_REVOLUTIONS)
     seed = integer("run.seed", _get(t, "run.seed", used), 0, MAX_SEED)
     threads = integer("run.threads", _get(t, "run.threads", used), 1, MAX_THREADS)
-    every = integer("run.checkpoint_every", _get(t, "run.checkpoint_every", used), 1)
-    shard = integer("run.shard_wheels", t["shard_wheels"], 1) if "shard_wheels" in t else None
+    every = integer("run.checkpoint_every", _get(t, "run.checkpoint_every", used), 1, MAX_STEPS)
+    shard = integer("run.shard_wheels", t["shard_wheels"], 1, MAX_WHEELS) if "shard_wheels" in t else None
     start = calendar_date("run.start_date", t["start_date"]) if "start_date" in t else None
+    if start is not None:
+        run_end("run.start_date", t["start_date"], start, horizon, operation.daily_km)
+    else:
+        run_end("run.horizon_years" if years else "run.horizon_km", years or horizon, None, horizon,
+                operation.daily_km)
     audit = integer("run.audit_wheels", t["audit_wheels"], 0, MAX_AUDIT_WHEELS) if "audit_wheels" in t else None
     return RunSection(horizon_km=horizon, horizon_years=years, step_km=step,
                       window_revolutions=window, seed=seed, threads=threads,
@@ -411,5 +467,6 @@ def _parse_resolved(t: dict) -> tuple[tuple[str, ...], tuple[tuple[str, object],
         if not (isinstance(pair, list) and len(pair) == 2 and pair[0] in OVERRIDE_KEYS):
             raise UserInputError(w, pair, f"a pair [key, value], key one of {', '.join(OVERRIDE_KEYS)}")
         k, v = pair
-        overrides.append((k, positive(f"{w}[1]", v) if k == "run.horizon_km" else integer(f"{w}[1]", v, 0)))
+        overrides.append((k, positive(f"{w}[1]", v, MAX_HORIZON_KM) if k == "run.horizon_km"
+                          else integer(f"{w}[1]", v, 0, MAX_SEED)))
     return tuple(keys), tuple(overrides)

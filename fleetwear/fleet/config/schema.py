@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from ...errors import UserInputError
 from ...presets import WheelRailParameters
-from .checks import integer, positive
+from .checks import integer, positive, run_end, run_steps
 from ...growth.models import DEFAULT_FLEET_GROWTH_MODEL, growth_model
 from ...growth.trajectories import TrajectoryGrid
 from .defaults import (DEFAULT_CHECKPOINT_EVERY, MAX_AUDIT_WHEELS, DEFAULT_WATCH_LEVEL_DB, DEFAULT_WATCH_SHARE, MAX_HORIZON_KM,
@@ -193,6 +193,8 @@ class FleetConfig:
             if run.step_km > h:
                 raise UserInputError("horizon_km", horizon_km,
                                      f"a mileage >= run.step_km ({run.step_km:g} km)")
+            run_steps("horizon_km", horizon_km, h, run.step_km)
+            run_end("horizon_km", horizon_km, run.start_date, h, cfg.operation.daily_km)
             run = dataclasses.replace(run, horizon_km=h, horizon_years=None)
             done.append(("run.horizon_km", h))
         if seed is not None:
@@ -203,7 +205,8 @@ class FleetConfig:
                                                            maximum=os.cpu_count() or 1))
             done.append(("run.threads", run.threads))
         if shard_wheels is not None:
-            run = dataclasses.replace(run, shard_wheels=integer("shard_wheels", shard_wheels, minimum=1))
+            run = dataclasses.replace(run, shard_wheels=integer("shard_wheels", shard_wheels, minimum=1,
+                                                                maximum=MAX_WHEELS))
             done.append(("run.shard_wheels", run.shard_wheels))
         if audit_wheels is not None:
             run = dataclasses.replace(run, audit_wheels=integer("audit_wheels", audit_wheels, minimum=0,

@@ -39,37 +39,10 @@ def make_rng(config_or_seed) -> np.random.Generator:
 
 def distribution_ppf(spec, u) -> np.ndarray:
     """Samples (float64) of a :class:`Distribution` from uniforms ``u`` in (0, 1), by its
-    inverse CDF (one uniform per sample, so the draw count never depends on the values).
-
-    * ``fixed``: the value; ``uniform``: ``low + (high - low) u``;
-    * ``normal``: ``mean + sd ndtri(u)``, or with ``low``/``high`` the truncated normal
-      (``scipy.stats.truncnorm.ppf``);
-    * ``lognormal``: ``median * exp(sigma * Z)``, Z standard normal from ``u``, truncated to
-      the window of ``ln low .. ln high`` when given;
-    * ``choice``: the first value whose cumulative share exceeds ``u``.
-    """
+    inverse CDF (:meth:`Distribution.quantile`: one uniform per sample, so the draw count never
+    depends on the values)."""
     d = spec if isinstance(spec, Distribution) else parse_distribution(spec)
-    u = np.asarray(u, dtype=float)
-    if d.dist == "fixed":
-        return np.full(u.shape, d.value, dtype=float)
-    if d.dist == "uniform":
-        return d.low + (d.high - d.low) * u
-    if d.dist == "choice":
-        cum = np.cumsum(d.shares)
-        idx = np.minimum(np.searchsorted(cum, u, side="right"), len(cum) - 1)
-        return np.asarray(d.values, dtype=float)[idx]
-    truncated = d.low is not None or d.high is not None
-    if truncated:
-        from scipy.stats import truncnorm
-        a, b = d._standard_bounds()
-        z = truncnorm.ppf(u, a, b)
-    else:
-        from scipy.special import ndtri
-        z = ndtri(u)
-    x = d.mean + d.sd * z if d.dist == "normal" else d.median * np.exp(d.sigma * z)
-    if truncated:  # guard the ends against round-off in the inverse CDF
-        x = np.clip(x, -np.inf if d.low is None else d.low, np.inf if d.high is None else d.high)
-    return np.asarray(x, dtype=float)
+    return d.quantile(u)
 
 
 def sample_distribution(spec, n: int, rng: np.random.Generator) -> np.ndarray:
