@@ -12,6 +12,7 @@ import numpy as np
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
+_BELOW_ONE = float(np.nextafter(1.0, 0.0))
 _U53 = 2.0 ** -53
 
 STREAMS = {
@@ -67,8 +68,14 @@ def uniforms(seed: int, stream: str, *ids) -> np.ndarray:
         The rest of the key, e.g. ``(wheel_id,)`` or ``(trainset, step)`` or
         ``(wheel_id[:, None], step, order[None, :])``.
 
-    The 53 high bits of the hash give ``(k + 0.5) 2^-53``: never exactly 0 or 1, so an
-    inverse CDF of it is always finite.
+    The 53 high bits of the hash give ``(k + 0.5) 2^-53``, never 0; for the one k = 2^53 - 1,
+    whose k + 0.5 rounds up to 2^53, the largest double below 1 instead: never exactly 1 either,
+    so an inverse CDF of it is always finite (every other draw unchanged).
     """
-    h = hash_words(int(seed), STREAMS[stream], *ids)
-    return ((h >> np.uint64(11)).astype(np.float64) + 0.5) * _U53
+    return unit_interval(hash_words(int(seed), STREAMS[stream], *ids))
+
+
+def unit_interval(h) -> np.ndarray:
+    """64-bit hashes ``h`` (uint64) as uniforms in (0, 1) (:func:`uniforms`)."""
+    return np.minimum(((np.asarray(h, dtype=np.uint64) >> np.uint64(11)).astype(np.float64) + 0.5) * _U53,
+                      _BELOW_ONE)

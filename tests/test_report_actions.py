@@ -153,6 +153,19 @@ def test_worklist_threshold_policy(result, cfg):
     assert above <= set(both["wheel_id"])
 
 
+def test_a_due_date_past_the_calendar_is_said_not_raised(result, cfg):
+    """The watch list projects without a distance limit: a level creeping up at 1e-12 dB/km is
+    due in 1e13 km, past 9999-12-31, which reads as such instead of overflowing the date."""
+    import datetime
+    from fleetwear.reporting.workshop import CALENDAR_END
+    fin = final_state(result, (10, 30)).assign(threshold_level_db=5.0, threshold_growth_db_per_km=1e-12)
+    pol = dataclasses.replace(cfg, maintenance=dataclasses.replace(cfg.maintenance, interval_km=None,
+                                                                   threshold_db=10.0))
+    rows = worklist(fin, pol, fleet=result.fleet, due_within_km=np.inf, start_date=datetime.date(2026, 1, 1),
+                    horizon_km=1e5)
+    assert len(rows) == N_WHEELS and (rows["due_date"] == CALENDAR_END).all()
+
+
 # -- workshop load -----------------------------------------------------------------------
 
 def test_monthly_load_sums_equal_the_event_counts(result):

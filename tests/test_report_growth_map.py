@@ -28,3 +28,15 @@ def test_the_report_draws_a_growth_map_read_back_from_its_parquet(tmp_path, cali
     (tmp_path / "bad.parquet").write_text("not parquet")
     assert main(["report", str(run), "--growth-map", str(tmp_path / "bad.parquet")]) == 2
     assert "bad.parquet" in capsys.readouterr().err
+
+
+def test_a_file_that_is_no_growth_map_gets_one_plain_line(tmp_path):
+    """The line names what was expected once ("a growth map written by `fleetwear growth-map`"),
+    not with "written by `fleetwear run`" appended to it."""
+    from fleetwear.errors import UserInputError
+    from fleetwear.io.analysis import read_growth_map
+    bad = tmp_path / "map.parquet"
+    bad.write_bytes(b"not parquet")
+    with pytest.raises(UserInputError) as info:
+        read_growth_map(bad)
+    assert str(info.value).count("written by") == 1 and "growth-map" in str(info.value)

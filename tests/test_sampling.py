@@ -217,6 +217,16 @@ def test_draws_depend_only_on_seed_and_ids(cfg):
         sample_fleet(big, make_rng(1))
 
 
+def test_the_extreme_hashes_map_inside_the_open_unit_interval():
+    """The largest hash's (2^53 - 1 + 0.5) 2^-53 rounds to 1.0 in float64 (an infinite inverse-CDF
+    draw); it maps to the largest double below 1, the smallest hash above 0, all others unchanged."""
+    from fleetwear.streams import unit_interval
+    h = np.array([0, 2**64 - 1, 2**64 - 2**11, 12345 << 11], dtype=np.uint64)
+    u = unit_interval(h)
+    assert u[0] > 0 and u[1] < 1 and u[2] < 1 and u[1] == np.nextafter(1.0, 0.0)
+    assert u[3] == (12345 + 0.5) * 2.0 ** -53
+
+
 def test_keyed_uniforms():
     u = uniforms(1, "load", np.arange(200_000))
     assert u.dtype == np.float64 and 0.0 < u.min() and u.max() < 1.0

@@ -255,7 +255,7 @@ def read_metadata(path) -> dict:
 
 def _bad_file(path, got: str, what: str):
     from ..errors import UserInputError
-    return UserInputError(str(path), got, f"{what} written by `fleetwear run`")
+    return UserInputError(str(path), got, what if " written by " in what else f"{what} written by `fleetwear run`")
 
 
 def check_parquet(path, schema: pa.Schema | None = None, what: str = "a fleetwear Parquet table"):

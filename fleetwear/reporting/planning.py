@@ -13,7 +13,7 @@ import pandas as pd
 
 from .htmlkit import table_html, esc, fmt
 from .rundir import RunData
-from .workshop import daily_km_of, on_day
+from .workshop import daily_km_of, day_iso
 from .worklist import worklist
 
 WATCH_COLUMNS = ("trainset", "car", "position", "wheel_id", "polygon_level_db", "dominant_order",
@@ -41,7 +41,7 @@ def end_dates(run: RunData) -> tuple[str, str] | None:
     if start is None or run.final_state is None or not len(run.final_state):
         return None
     days = _days_to(run, run.final_state["wheel_id"], np.zeros(len(run.final_state)))
-    d = sorted(on_day(start, x).isoformat() for x in days if np.isfinite(x))
+    d = sorted(day_iso(start, x) for x in days if np.isfinite(x))
     return (d[0], d[-1]) if d else None
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..io.schema import list_column
-from .workshop import on_day
+from .workshop import day_iso
 
 """File name of the worklist written beside a report."""
 
@@ -121,7 +121,7 @@ def worklist(final: pd.DataFrame, config, fleet: pd.DataFrame | None = None,
     df["due_in_days"] = df["due_in_km"] / df["daily_km"]
     if start_date is not None and horizon_km is not None:
         at = (float(horizon_km) + df["due_in_km"]) / df["daily_km"]
-        df["due_date"] = [on_day(start_date, d).isoformat() if np.isfinite(d) else "" for d in at]
+        df["due_date"] = [day_iso(start_date, d) for d in at]
     else:
         df["due_date"] = ""
     cut = _mean_cut_mm(events, config)

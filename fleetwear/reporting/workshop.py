@@ -70,6 +70,19 @@ def on_day(start: datetime.date, days) -> datetime.date:
     return start + datetime.timedelta(days=int(np.floor(float(days))))
 
 
+CALENDAR_END = "after 9999-12-31"
+"""What a projected date past the calendar's last day reads (a level that creeps up at 1e-12 dB/km)."""
+
+
+def day_iso(start: datetime.date, days) -> str:
+    """ISO date of :func:`on_day`; "" for a non-finite ``days``, :data:`CALENDAR_END` past 9999-12-31."""
+    if not np.isfinite(days):
+        return ""
+    if float(days) >= (datetime.date.max - start).days + 1:
+        return CALENDAR_END
+    return on_day(start, days).isoformat()
+
+
 def _month_start(start: datetime.date, k: int) -> datetime.date:
     """First day of the k-th calendar month of a run that starts on ``start`` (k = 1: its own)."""
     m = start.month - 1 + (k - 1)
