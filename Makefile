@@ -18,13 +18,15 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 install: $(STAMP)
 
-# Two pytest-xdist workers, a test module each at a time (its module fixtures run once); they
-# share one trajectory-table cache (tests/conftest.py). TEST_WORKERS=0 runs in one process.
+# Two pytest-xdist workers, a group of tests each at a time: a test module, or the modules that
+# read the same trajectory tables (their module fixtures run once); the longest groups first.
+# The workers share one trajectory-table cache (tests/conftest.py); --no-loadscope-reorder keeps
+# that order (pytest-xdist >= 3.8). TEST_WORKERS=0 runs in one process.
 TEST_WORKERS ?= 2
 
 test: install
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
+	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder)
 
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow

@@ -1,6 +1,51 @@
+import os
+
 import pytest
 
 from fleetwear.presets import load_preset
+
+# `make test` runs two pytest-xdist workers with `--dist loadgroup` (Makefile): every module is
+# its own group (its module fixtures run once, as with loadfile), except the modules below,
+# which read the same trajectory tables and so share a group: they run one after the other on
+# one worker, the first builds the tables into the shared cache (table_cache) and the next reads
+# them. On two workers both would build them at once.
+SHARED_TABLES = {
+    "test_api": "crh3-tables",        # crh3-fleet's 30-step tables: the docs example, the CLI run,
+    "test_bench": "crh3-tables",      # the quick bench's fleet_life child (the docs' fleet),
+    "test_install": "crh3-tables",    # the installed package's demo
+    "test_decide": "shard-tables",    # fleet_cases.SHARD_TOML's 4-step tables (24 nodes shared)
+    "test_faults": "shard-tables",
+}
+
+# The groups that take longest, first (their seconds under `make test` here, measured with
+# --durations; the fuzz test's as it is sized): a worker takes the next group when it is nearly
+# done, so a long one left for last would run alone while the other worker idles. The rest
+# follow in file order.
+LONGEST_FIRST = ("crh3-tables",              # 160 s
+                 "test_growth",              # 85
+                 "shard-tables",             # 50
+                 "test_fuzz",                # 10-60
+                 "test_scale_out",           # 45
+                 "test_data_safety", "test_fleet_run", "test_wear", "test_report_actions",   # 25-40
+                 "test_measured", "test_loop_gain", "test_fleet_equivalence", "test_audit",  # 15-20
+                 "test_other_readers", "test_frozen_rows", "test_engine", "test_reduced")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under ``--dist loadgroup``: each test's group (SHARED_TABLES, else its module), the
+    longest groups first (LONGEST_FIRST); a module's own order is kept."""
+    if not config.getoption("loadgroup", default=False):
+        return
+    groups = {}
+    for item in items:
+        marks = [m.args[0] if m.args else m.kwargs.get("name") for m in item.iter_markers("xdist_group")]
+        if marks:
+            groups[item] = marks[0]
+            continue
+        groups[item] = SHARED_TABLES.get(item.path.stem, item.path.stem)
+        item.add_marker(pytest.mark.xdist_group(groups[item]))
+    rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda it: rank.get(groups[it], len(rank)))
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -8,7 +53,6 @@ def table_cache(tmp_path_factory):
     """One cache of trajectory tables and reduced-model cells for the session (for all its
     pytest-xdist workers), not the user's (``$FLEETWEAR_CACHE``): runs of one lattice share their
     tables, subprocesses inherit it."""
-    import os
     old = os.environ.get("FLEETWEAR_CACHE")
     if os.environ.get("PYTEST_XDIST_WORKER"):
         # one cache for all of make test's workers (their basetemps share a parent); writes are atomic

@@ -49,14 +49,17 @@ N_WHEELS, N_STEPS = 16, 4
 
 # The equality fleet of issue 22 item 1: 21 wheels (trainsets of 8, 8 and 5) over 20 steps of
 # 1,000 km, reprofiled every 5,000 km, so that every step of a wheel's life is crossed (growth,
-# reprofiling, replacement at scrap); shards of 7 split every trainset but the last
+# reprofiling, replacement at scrap); shards of 7 split every trainset but the last. No cycle
+# outlasts the 5,000 km interval, so trajectory tables of 6,000 km hold every cycle (the default,
+# the horizon, gives the same rows from tables 3.3 times as long, and took 3 times as long to build)
 EQUALITY_WHEELS, EQUALITY_STEPS = 21, 20
 EQUALITY_TOML = (SHARD_TOML.replace("wheels = 16", f"wheels = {EQUALITY_WHEELS}")
                  .replace("horizon_km = 40000.0", f"horizon_km = {EQUALITY_STEPS * 1000}.0")
                  .replace("step_km = 10000.0", "step_km = 1000.0")
-                 .replace("interval_km = 20000.0", "interval_km = 5000.0"))
+                 .replace("interval_km = 20000.0", "interval_km = 5000.0")
+                 + "\n[physics.tables]\nlength_km = 6000.0\n")
 assert all(k in EQUALITY_TOML for k in ("wheels = 21", "horizon_km = 20000.0", "step_km = 1000.0",
-                                        "interval_km = 5000.0"))
+                                        "interval_km = 5000.0", "length_km = 6000.0"))
 TABLES = ("lifecycle", "events", "profiles")
 
 

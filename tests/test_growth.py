@@ -101,9 +101,32 @@ CASES = dict(speed_kmh=np.array([288.0, 300.0]), diameter_m=np.array([0.92, 0.87
              distance_km=100_000, wheel_ids=[0, 0])
 
 
+def _wheels(h, sel):
+    """The wheels ``sel`` of a GrowthHistory."""
+    import dataclasses
+
+    from fleetwear.growth.profiles import WheelProfiles
+    per_step = ("order_amplitude_m", "diameter_m", "self_excited", "frequency_hz", "locked", "windows")
+    return dataclasses.replace(h, **{k: getattr(h, k)[:, sel] for k in per_step}, extra={},
+                               profiles=WheelProfiles(h.profiles.diameter_m[sel], h.profiles.deviation_m[sel]))
+
+
 @pytest.fixture(scope="module")
-def base_run(calibrated):
-    return evolve(calibrated, **CASES)
+def both_origins(calibrated):
+    """CASES from the angle origin (wheels 0 and 1: the defaults) and from growth_study's
+    "angle origin + 1 rad" (wheels 2 and 3), in one batch: 4 wheels take the time of 2 (the
+    kernel's lanes), and a wheel's run depends on its batch only by round-off (4e-10 of the
+    polygon here, far inside every tolerance below)."""
+    numerics, extra = growth_study.VARIANTS["angle origin + 1 rad"]
+    assert numerics == {} and set(extra) == {"origin_rad"}
+    twice = dict(CASES, speed_kmh=np.tile(CASES["speed_kmh"], 2), diameter_m=np.tile(CASES["diameter_m"], 2),
+                 wheel_ids=CASES["wheel_ids"] * 2)
+    return evolve(calibrated, **twice, origin_rad=np.repeat([0.0, extra["origin_rad"]], 2))
+
+
+@pytest.fixture(scope="module")
+def base_run(both_origins):
+    return _wheels(both_origins, slice(0, 2))
 
 
 def _dominant(h):
@@ -127,9 +150,8 @@ def test_growth_does_not_depend_on_the_start_of_a_window(calibrated, base_run, n
     assert np.all(amp > 3e-6)                       # a polygon, not noise
 
 
-def test_angle_origin_turns_the_profile_exactly(calibrated, base_run):
-    simulation, extra = _variant(calibrated, "angle origin + 1 rad")
-    shifted = evolve(simulation, **CASES, **extra)
+def test_angle_origin_turns_the_profile_exactly(both_origins, base_run):
+    shifted = _wheels(both_origins, slice(2, 4))       # "angle origin + 1 rad"
     back = from_coefficients(rotate(order_coefficients(shifted.profiles.deviation_m), 1.0), 512)
     ref = base_run.profiles.deviation_m
     # exact up to round-off, which the march's discrete choices (window lengths, probes) carry

@@ -31,10 +31,13 @@ POISONED = 3
 def run_dir(tmp_path_factory):
     """The scale-out test fleet, one wheel per shard (16 shards: shard=10 after shard=9), with
     a damping ratio scattered over the stability boundary so that some wheel-steps are not
-    self-excited, and one wheel poisoned into ``nonfinite``."""
+    self-excited, and one wheel poisoned into ``nonfinite``. Its wheels start just reprofiled and
+    are reprofiled every 20,000 km, so trajectory tables of 20,000 km hold every cycle (the
+    default, the 40,000 km horizon, gives the same rows and takes half as long again to build)."""
     text = SHARD_TOML.replace(
         "scrap_diameter_mm = 830.0\n",
         'scrap_diameter_mm = 830.0\ndamping_ratio = {dist = "uniform", low = 0.05, high = 0.3}\n')
+    text += "\n[physics.tables]\nlength_km = 20000.0\n"
     cfg = parse_config(text, name="shards").with_overrides(shard_wheels=1)
 
     def poison(step, wheel_id, profiles):

@@ -63,7 +63,12 @@ def test_the_call_from_run_to_the_kernel_enters_each_package_once(monkeypatch, t
     spy(taichi_engine, "advance_kernel", "closed loop")
     spy(table_kernel, "march_kernel", "table march")
     monkeypatch.setenv("FLEETWEAR_CACHE", str(tmp_path / "cache"))     # empty: the run builds its tables
-    cfg = fw.load_config(ROOT / "configs" / "crh3-fleet.toml", wheels=1, horizon_km=10_000.0)
+    # wheels just reprofiled (no initial_age_km): the tables then cover the one step of the
+    # horizon, not the 30 steps a mixed-age fleet's starting profiles need; the path is the same
+    import tomllib
+    raw = tomllib.loads((ROOT / "configs" / "crh3-fleet.toml").read_text(encoding="utf-8"))
+    del raw["fleet"]["initial_age_km"]
+    cfg = fw.load_config(raw, wheels=1, horizon_km=10_000.0)
     fw.run(cfg, out=tmp_path / "run", progress=False, write_report=False)
     assert all(stacks.values()), {k: len(v) for k, v in stacks.items()}
     for names in stacks["closed loop"] + stacks["table march"]:

@@ -213,9 +213,11 @@ def closed_loop_wall_per_wheel_step(growth_cost) -> float | None:
 
 
 #: The smoke test's sizes (``dataclasses.replace(plan, **QUICK)``): the whole benchmark in well under a minute.
+#: Its fleet life is the docs example's fleet (8 wheels, 20,000 km, ``docs/api.md``): in ``make test``
+#: it reads the trajectory tables tests/test_api.py built into the session's cache.
 QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, radau_duration_s=0.002,
-             radau_repeats=2, accuracy_duration_s=0.02, wear_window_s=0.025, growth_wheels=16, numba_lanes=(1,),
-             fleet_wheels=8, fleet_steps=2, fleet_cold=False, life_wheels=12, life_horizon_km=30_000.0,
+             radau_repeats=2, accuracy_duration_s=0.02, wear_window_s=0.025, growth_wheels=8, numba_lanes=(1,),
+             fleet_wheels=8, fleet_steps=2, fleet_cold=False, life_wheels=8, life_horizon_km=20_000.0,
              life_cold=False)
 
 
