@@ -41,6 +41,28 @@ def client():
         yield c
 
 
+def test_a_local_cluster_is_quiet_when_the_dashboard_port_is_taken():
+    """Two runs with --workers at once (two make-test workers did it): the second cluster's
+    scheduler found 8787 taken and distributed warned, a second line on a run's stderr."""
+    pytest.importorskip("distributed")
+    import socket
+    import warnings
+
+    from fleetwear.fleet.run.distributed import connect
+    with socket.socket() as taken:
+        try:
+            taken.bind(("127.0.0.1", 8787))
+        except OSError:
+            pass                                   # taken already: the case itself
+        taken.listen()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with connect(workers=1) as c:
+                assert c.submit(sum, [1, 2]).result(timeout=60) == 3
+                http = c.cluster.scheduler.http_server
+                assert http.address == "127.0.0.1" and http.port != 8787
+
+
 def test_shard_layout():
     layout = sh.shard_layout(16, 5)
     assert [(s.index, s.first_wheel, s.n_wheels) for s in layout] == [(0, 0, 5), (1, 5, 5), (2, 10, 5),

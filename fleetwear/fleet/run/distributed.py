@@ -61,8 +61,11 @@ def connect(workers: int | None = None, scheduler: str | None = None):
             client.close()
         return
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        # no dashboard, and the scheduler's HTTP routes on a free local port: the default, 8787,
+        # taken by another cluster (a second run at once) would print distributed's note about it
         cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
     try:
         client = Client(cluster)
         try:
