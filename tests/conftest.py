@@ -10,9 +10,8 @@ from fleetwear.presets import load_preset
 # one worker, the first builds the tables into the shared cache (table_cache) and the next reads
 # them. On two workers both would build them at once.
 SHARED_TABLES = {
-    "test_api": "crh3-tables",        # crh3-fleet's 30-step tables: the docs example, the CLI run,
-    "test_bench": "crh3-tables",      # the quick bench's fleet_life child (the docs' fleet),
-    "test_install": "crh3-tables",    # the installed package's demo
+    "test_api": "crh3-tables",        # crh3-fleet's new wheels' 2-step tables: the docs example, the CLI run,
+    "test_bench": "crh3-tables",      # the quick bench's fleet_life child (the docs' fleet)
     "test_decide": "shard-tables",    # fleet_cases.SHARD_TOML's 4-step tables (24 nodes shared)
     "test_faults": "shard-tables",
 }
@@ -21,14 +20,13 @@ SHARED_TABLES = {
 # --durations; the fuzz test's as it is sized): a worker takes the next group when it is nearly
 # done, so a long one left for last would run alone while the other worker idles. The rest
 # follow in file order.
-LONGEST_FIRST = ("crh3-tables",              # 160 s
-                 "test_growth",              # 85
-                 "shard-tables",             # 50
-                 "test_fuzz",                # 10-60
-                 "test_scale_out",           # 45
-                 "test_data_safety", "test_fleet_run", "test_wear", "test_report_actions",   # 25-40
-                 "test_measured", "test_loop_gain", "test_fleet_equivalence", "test_audit",  # 15-20
-                 "test_other_readers", "test_frozen_rows", "test_engine", "test_reduced")
+LONGEST_FIRST = ("crh3-tables",              # 80 s
+                 "test_growth",              # 75
+                 "shard-tables",             # 55
+                 "test_data_safety", "test_scale_out", "test_fleet_run", "test_report_actions",   # 30-40
+                 "test_wear", "test_install", "test_measured", "test_engine",                    # 20-25
+                 "test_frozen_rows", "test_loop_gain", "test_audit", "test_reduced",             # 12-14
+                 "test_dynamics_analyses", "test_fuzz", "test_other_readers")                   # 10-11
 
 
 def pytest_collection_modifyitems(config, items):
@@ -68,14 +66,20 @@ def table_cache(tmp_path_factory):
         os.environ["FLEETWEAR_CACHE"] = old
 
 
+TEST_THREADS = 2
+"""The test session's Taichi threads: docs/api.md's ``fleetwear.init(threads=2)`` and the shipped
+configs' ``threads = 2`` (fewer where the host has fewer CPUs, as for a user)."""
+
+
 @pytest.fixture(scope="session", autouse=True)
 def taichi_initialised():
     """Initialise Taichi once for the session, as an entry point does: the engine classes never
-    initialise it themselves. Threads: ``$FLEETWEAR_THREADS``, else all cores (as before, when
-    the first engine did it). Tests that need another thread count, or Taichi not initialised,
-    run a subprocess with its own environment; this fixture does not reach into it."""
+    initialise it themselves. Threads: ``TEST_THREADS``, whatever the host's cores or
+    ``$FLEETWEAR_THREADS``, so that no test depends on them (docs/api.md's example asks for 2:
+    with all of a 16-core host's it would raise). Tests that need another thread count, or Taichi
+    not initialised, run a subprocess with its own environment; this fixture does not reach into it."""
     from fleetwear import taichi_runtime
-    taichi_runtime.init()
+    taichi_runtime.init(TEST_THREADS)
 
 
 @pytest.fixture(scope="session")

@@ -75,7 +75,12 @@ def test_cli_run_gives_the_api_rows(doc_run, tmp_path):
     (and load_run read), and prints the summary the API holds."""
     d, ns = doc_run
     out = tmp_path / "cli"
-    proc = subprocess.run([sys.executable, "-m", "fleetwear", "run", str(ROOT / "configs" / "crh3-fleet.toml"),
+    # the example's config: the shipped one less its wheels' ages (new wheels)
+    shipped = (ROOT / "configs" / "crh3-fleet.toml").read_text(encoding="utf-8")
+    config = tmp_path / "crh3-fleet.toml"
+    config.write_text(re.sub(r"(?m)^initial_age_km = .*\n", "", shipped, count=1), encoding="utf-8")
+    assert "initial_age_km" not in config.read_text(encoding="utf-8").split("[operation]")[0]
+    proc = subprocess.run([sys.executable, "-m", "fleetwear", "run", str(config),
                            "--wheels", "8", "--horizon-km", "20000", "--threads", "2", "--out", str(out),
                            "--json", "--no-progress"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]

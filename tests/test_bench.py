@@ -128,3 +128,14 @@ def test_quick_bench_times_a_fleet_from_a_fresh_process(quick):
     assert parts["first_step"] > 0 and parts["report"] > 0
     assert sum(parts.values()) == pytest.approx(fleet["wall_s"], rel=0.02)
     assert len(fleet["step_done_s"]) == fleet["steps"]
+
+
+def test_quick_bench_times_a_fleet_life_by_its_tables(quick):
+    """The quick bench's fleet life: the docs example's fleet (8 new wheels, 20,000 km), grown by the
+    trajectory tables in a fresh process, its parts adding up to its wall time."""
+    life = quick["fleet_life"]
+    assert life["config"] == "crh3-fleet.toml, new wheels" and (life["wheels"], life["horizon_km"]) == (8, 20000.0)
+    warm = life["warm"]
+    assert warm["growth_model"] == "trajectory-tables" and warm["rows"] == life["wheel_steps"] == 8 * 2
+    assert warm["tables"]["nodes"] >= 1 and warm["parts_s"]["verify"] >= 0
+    assert sum(warm["parts_s"].values()) == pytest.approx(warm["wall_s"], rel=0.02)

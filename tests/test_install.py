@@ -114,9 +114,10 @@ def test_validate_uses_the_shipped_table1(installed):
 
 
 def test_demo_runs_the_shipped_fleet_config(installed, tmp_path):
-    # --no-paper: the paper's figures need only the presets (checked above) and take ~1 min
+    # --no-paper: the paper's figures need only the presets (checked above) and take ~1 min;
+    # 2 wheels of the shipped mixed-age fleet: their tables cover 300,000 km (~10 s to build)
     out = tmp_path / "demo"
-    r = _run(installed, "-m", "fleetwear", "demo", "--out", str(out), "--wheels", "8",
+    r = _run(installed, "-m", "fleetwear", "demo", "--out", str(out), "--wheels", "2",
              "--horizon-km", "20000", "--no-paper", "--json")
     assert r.returncode == 0, r.stderr[-3000:]
     obj = json.loads(r.stdout)
@@ -125,5 +126,5 @@ def test_demo_runs_the_shipped_fleet_config(installed, tmp_path):
     run_dir = Path(obj["fleet"]["out"])
     assert run_dir == out / "crh3-fleet"
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-    assert (summary["wheels"], summary["horizon_km"]) == (8, 20000.0)   # --wheels, --horizon-km
+    assert (summary["wheels"], summary["horizon_km"]) == (2, 20000.0)   # --wheels, --horizon-km
     assert [c["case"] for c in summary["field_check"]["cases"]] == ["crh3-915", "crh3-875", "crh3-830"]

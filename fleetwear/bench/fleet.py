@@ -140,19 +140,20 @@ LIFE_HORIZON_KM = 1.5e6
 
 
 def fleet_life_cost(threads, wheels=LIFE_WHEELS, horizon_km=LIFE_HORIZON_KM, config=None, cold=True, say=None,
-                    closed_loop_s_per_wheel_step=None, timeout_s=1800) -> dict:
+                    closed_loop_s_per_wheel_step=None, timeout_s=1800, new_wheels=False) -> dict:
     """The ``"fleet_life"`` section: the shipped ``crh3-fleet`` config (or ``config``, a TOML path)
     at ``wheels`` wheels over ``horizon_km``, by its growth model (the trajectory tables), with its
     audit, into a run directory, in a fresh process: with ``cold`` first with an empty table cache
     (every node's table built by the closed loop), then with the tables built. Each gives its wall
     time and parts, the tables' build, the audit's wall time and the process's peak memory
     [MiB]; ``closed_loop_s_per_wheel_step`` (the ``"growth"`` section's wall time per wheel-step)
-    gives the closed loop's wall time for the same life, estimated, and the ratio."""
+    gives the closed loop's wall time for the same life, estimated, and the ratio. ``new_wheels``:
+    the config's wheel ages dropped (every wheel starts its cycle)."""
     from ..data import demo_config_path
     with tempfile.TemporaryDirectory(prefix="fleetwear-bench-life-") as tmp:
         path = Path(config) if config is not None else demo_config_path()
         base = {"config": str(path), "wheels": int(wheels), "threads": int(threads), "horizon_km": float(horizon_km),
-                "report": False}
+                "report": False, "fresh_wheels": bool(new_wheels)}
         env = {"FLEETWEAR_CACHE": str(Path(tmp) / "cache")} if cold else None
         out = {}
         for name in (("cold", "warm") if cold else ("warm",)):
@@ -166,7 +167,7 @@ def fleet_life_cost(threads, wheels=LIFE_WHEELS, horizon_km=LIFE_HORIZON_KM, con
             out[name] = res
     warm = out["warm"]
     wheel_steps = int(wheels) * int(round(horizon_km / 1e4))
-    res = {"config": path.name, "wheels": int(wheels), "horizon_km": float(horizon_km), "threads": int(threads),
+    res = {"config": path.name + (", new wheels" if new_wheels else ""), "wheels": int(wheels), "horizon_km": float(horizon_km), "threads": int(threads),
            "wheel_steps": wheel_steps, **out,
            "tables_built_wheel_steps_per_second": warm.get("wheel_steps_per_second")}
     if closed_loop_s_per_wheel_step:

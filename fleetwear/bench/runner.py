@@ -49,6 +49,8 @@ class BenchmarkPlan:
     life_wheels, life_horizon_km : the ``"fleet_life"`` section's fleet (0 wheels: none)
     life_config : its config (None: the shipped ``crh3-fleet``)
     life_cold : also its run with an empty table cache
+    life_new_wheels : its wheels new (the config's ``fleet.initial_age_km`` dropped): tables
+        over the horizon, not over a mixed-age fleet's cycle
     """
 
     sizes: tuple = (1024, 4096, 16384)
@@ -77,6 +79,7 @@ class BenchmarkPlan:
     life_horizon_km: float = LIFE_HORIZON_KM
     life_config: str | None = None
     life_cold: bool = True
+    life_new_wheels: bool = False
 
 
 def run_benchmark(plan: BenchmarkPlan | None = None, log=None, progress=False) -> dict:
@@ -166,7 +169,7 @@ def run_benchmark(plan: BenchmarkPlan | None = None, log=None, progress=False) -
     if plan.life_wheels:
         try:
             life = fleet_life_cost(n_threads, plan.life_wheels, plan.life_horizon_km, plan.life_config,
-                                   cold=plan.life_cold, say=say,
+                                   cold=plan.life_cold, new_wheels=plan.life_new_wheels, say=say,
                                    closed_loop_s_per_wheel_step=closed_loop_wall_per_wheel_step(growth_cost))
         except (RuntimeError, subprocess.TimeoutExpired) as exc:
             life = {"error": str(exc)[-2000:]}
@@ -213,12 +216,12 @@ def closed_loop_wall_per_wheel_step(growth_cost) -> float | None:
 
 
 #: The smoke test's sizes (``dataclasses.replace(plan, **QUICK)``): the whole benchmark in well under a minute.
-#: Its fleet life is the docs example's fleet (8 wheels, 20,000 km, ``docs/api.md``): in ``make test``
-#: it reads the trajectory tables tests/test_api.py built into the session's cache.
+#: Its fleet life is the docs example's fleet (8 new wheels, 20,000 km, ``docs/api.md``): their
+#: tables cover the 20,000 km (seconds cold), and in ``make test`` tests/test_api.py built them.
 QUICK = dict(sizes=(256, 4096), duration_s=0.005, repeats=2, numpy_repeats=2, radau_duration_s=0.002,
-             radau_repeats=2, accuracy_duration_s=0.02, wear_window_s=0.025, growth_wheels=8, numba_lanes=(1,),
+             radau_repeats=2, accuracy_duration_s=0.01, wear_window_s=0.025, growth_wheels=8, numba_lanes=(1,),
              fleet_wheels=8, fleet_steps=2, fleet_cold=False, life_wheels=8, life_horizon_km=20_000.0,
-             life_cold=False)
+             life_cold=False, life_new_wheels=True)
 
 
 def run_benchmark_quietly(plan: BenchmarkPlan | None = None, log=None, progress=False) -> dict:
