@@ -304,13 +304,15 @@ def test_a_worker_that_dies_more_often_than_its_retries(base, reference, monkeyp
     """Every worker that takes shard 1 dies at once: the run stops with one line saying so,
     shard 0's work is kept, and --resume (on a healthy cluster) completes the same rows."""
     pytest.importorskip("distributed")
+    from fleetwear.fleet.run import distributed
+    monkeypatch.setattr(distributed, "ALLOWED_FAILURES", 1)   # two deaths, not four: each restart costs seconds
     out = base / "doomed"
     monkeypatch.setenv(hooks.KILL_ENV, "1:start")        # the cluster's workers inherit it
     rc, err = cli(["run", base / "shards.toml", "--out", out, "--shard-wheels", 8, "--workers", 2,
                    "--no-progress"], capsys)
     lines = [ln for ln in err.splitlines() if ln.startswith("fleetwear ")]
     assert rc == 1 and len(lines) == 1 and "Traceback" not in err, err
-    assert "shard 1" in lines[0] and "died" in lines[0] and "--resume" in lines[0]
+    assert "shard 1" in lines[0] and "died 2 times" in lines[0] and "--resume" in lines[0]
     assert (out / "checkpoints" / "shard-00000.npz").is_file()
     monkeypatch.delenv(hooks.KILL_ENV)
     rc, err = cli(["run", base / "shards.toml", "--out", out, "--resume", "--no-progress"], capsys)

@@ -43,7 +43,12 @@ def test_compare_rows_catches_a_changed_result():
     assert compare_rows(prev, prev)["amplitude_p95"] == 0.0
 
 
+@pytest.mark.slow
 def test_fleet_rows_match_the_previous_code_path(tmp_path):
+    """Behind ``slow`` (``make test-slow``; 21 s of ``make test``'s 5.5 min): the promise it keeps,
+    that a refactor moves no row, is held in ``make test`` by tests/test_frozen_rows.py, the same
+    closed loop on 16 wheels of crh3-threshold-policy to 1e-9 (this one allows 2 %: the record
+    of how far the march's second-order correction moved these rows)."""
     prev, wheels, steps = _previous()
     out = tmp_path / "rows.csv"
     assert rows_script.main([str(out), str(wheels), str(steps)]) == 0
