@@ -212,10 +212,28 @@ def compare(results, path=None, *, field_file=None, force: bool = False):
     return table
 
 
-def _space(space):
+def study_space(space, trials=None, samples=None):
+    """The space of an :func:`optimise` or :func:`sensitivity` study, checked: ``space`` (a space
+    TOML path or a :class:`~fleetwear.decide.space.Space`; ``docs/optimise.md``) with ``trials``
+    (an optimisation's) or ``samples`` (Saltelli's base samples, a power of 2) in place of its own.
+
+    Raises
+    ------
+    UserInputError
+        A bad space file, or ``trials`` / ``samples`` out of range (one line).
+    """
+    import dataclasses
+
     from .decide.evaluate import OUTPUTS
-    from .decide.space import Space, load_space
-    return space if isinstance(space, Space) else load_space(space, outputs_allowed=OUTPUTS)
+    from .decide.space import MAX_TRIALS, Space, load_space, power_of_two
+    sp = space if isinstance(space, Space) else load_space(space, outputs_allowed=OUTPUTS)
+    if trials is not None:
+        if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
+            raise UserInputError("trials", trials, f"an integer in 1..{MAX_TRIALS}")
+        sp = dataclasses.replace(sp, trials=int(trials))
+    if samples is not None:
+        sp = dataclasses.replace(sp, samples=power_of_two("samples", samples))
+    return sp
 
 
 def _bar(total: int, progress: bool, desc: str):
@@ -231,16 +249,9 @@ def optimise(config, space, out=None, workers=None, scheduler=None, trials=None,
     :class:`~fleetwear.decide.space.Space`; ``docs/optimise.md``): each trial a fleet run with
     the config's seed. With ``out``, writes the trials (Parquet), the Pareto front (PNG), a page
     and the best policy as ``best.toml`` there. Returns the summary (what the CLI prints as JSON)."""
-    import dataclasses
-
     from .decide.optimise import optimise_policy
     from .decide.outputs import optimisation_summary, write_optimisation
-    cfg, sp = load_config(config), _space(space)
-    if trials is not None:
-        from .decide.space import MAX_TRIALS
-        if isinstance(trials, bool) or not 1 <= int(trials) <= MAX_TRIALS:
-            raise UserInputError("trials", trials, f"an integer in 1..{MAX_TRIALS}")
-        sp = dataclasses.replace(sp, trials=int(trials))
+    cfg, sp = load_config(config), study_space(space, trials=trials)
     with _client(workers, scheduler) as client, _bar(sp.trials, progress, f"{cfg.name}: trials") as bar:
         opt = optimise_policy(cfg, sp, client=client, on_trial=bar.update)
     return write_optimisation(opt, cfg, out) if out is not None else optimisation_summary(opt, cfg)
@@ -250,14 +261,9 @@ def sensitivity(config, space, out=None, workers=None, scheduler=None, samples=N
     """Sobol indices (first-order and total, bootstrap intervals) of the fleet outputs of
     ``config`` over the inputs of ``space``; with ``out``, writes the indices and the samples
     (Parquet), a bar chart and a page there. Returns the summary (what the CLI prints as JSON)."""
-    import dataclasses
-
     from .decide.outputs import sensitivity_summary, write_sensitivity
     from .decide.sensitivity import fleet_sensitivity, runs_needed
-    cfg, sp = load_config(config), _space(space)
-    if samples is not None:
-        from .decide.space import power_of_two
-        sp = dataclasses.replace(sp, samples=power_of_two("samples", samples))
+    cfg, sp = load_config(config), study_space(space, samples=samples)
     with _client(workers, scheduler) as client, _bar(runs_needed(sp), progress, f"{cfg.name}: runs") as bar:
         sens = fleet_sensitivity(cfg, sp, client=client, on_sample=bar.update)
     return write_sensitivity(sens, cfg, sp, out) if out is not None else sensitivity_summary(sens, cfg, sp)

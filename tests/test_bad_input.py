@@ -13,6 +13,8 @@ from fleetwear.errors import UserInputError
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = ROOT / "configs" / "calibration-targets.toml"
 CONFIG = ROOT / "configs" / "crh3-fleet.toml"
+POLICY_SPACE = ROOT / "configs" / "policy-space.toml"
+SENSITIVITY_SPACE = ROOT / "configs" / "sensitivity-space.toml"
 
 
 @pytest.fixture(scope="module")
@@ -66,10 +68,17 @@ def rows(runs: Path, work: Path):
         (["run", str(CONFIG), "--wheels", "5000000", "--out", "n"], "--yes"),
         (["run", str(CONFIG), "--horizon-km", "1e308", "--out", "h"], "--horizon-km"),
         (["run", str(CONFIG), "--out", ""], "--out"),
+        # a cluster of 99,999 workers never started and never ended; 12 runs of 10^7 wheels began
+        (["optimise", str(CONFIG), "--space", str(POLICY_SPACE), "--out", "o", "--workers", "99999"], "--workers"),
+        (["sensitivity", str(CONFIG), "--space", str(SENSITIVITY_SPACE), "--out", "s", "--workers", "1000"],
+         "--workers"),
+        (["optimise", str(CONFIG), "--space", str(POLICY_SPACE), "--out", "o", "--wheels", "10000000"], "--yes"),
+        (["sensitivity", str(CONFIG), "--space", str(SENSITIVITY_SPACE), "--out", "s", "--wheels", "100000"],
+         "--yes"),
     ]
 
 
-N_ROWS = 29
+N_ROWS = 33
 
 
 def test_the_table_is_complete(two_runs, tmp_path):

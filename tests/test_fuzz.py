@@ -4,8 +4,9 @@ strings, dates), and CLI numbers around and beyond every option's range. Each ca
 in-process and must exit 0 or 2, never 1 and never a traceback; a refusal is one stderr line that
 names the key or option, and leaves nothing behind.
 
-Work is never started: ``fleetwear.api.run``, the Taichi engine's constructor and the calibration's
-fit are replaced by :class:`Started`, so an accepted input stops where the work would begin (every check has run).
+Work is never started: ``fleetwear.api.run``, ``optimise`` and ``sensitivity``, a Dask
+``LocalCluster``, the Taichi engine's constructor and the calibration's fit are replaced by
+:class:`Started`, so an accepted input stops where the work would begin (every check has run).
 ``make test`` runs :data:`FAST` cases of each kind; ``pytest -m slow tests/test_fuzz.py`` runs
 :data:`SLOW` (``docs/reliability.md``, "Bad inputs tried").
 """
@@ -51,6 +52,13 @@ def _started(*args, **kwargs):
 @pytest.fixture
 def no_work(monkeypatch, tmp_path):
     monkeypatch.setattr(fleetwear.api, "run", _started)
+    monkeypatch.setattr(fleetwear.api, "optimise", _started)        # the CLI checked all before calling them
+    monkeypatch.setattr(fleetwear.api, "sensitivity", _started)
+    try:
+        import distributed
+        monkeypatch.setattr(distributed, "LocalCluster", _started)       # --workers: no cluster started
+    except ImportError:
+        pass
     monkeypatch.setattr(TaichiEngine, "__init__", _started)
     monkeypatch.setattr(fleetwear.calibration, "calibrate", _started)     # its fits start without Taichi
     monkeypatch.chdir(tmp_path)
@@ -233,6 +241,10 @@ CONFIG = str(ROOT / "configs" / "crh3-fleet.toml")
 CPUS = os.cpu_count() or 1
 BETA_MIN, BETA_MAX = 1.0 / 180.0, 600.0 / 180.0       # 1-600 km/h
 RUN = ["run", CONFIG, "--out", "out", "--no-progress", "--yes"]
+OPTIMISE = ["optimise", CONFIG, f"--space={ROOT / 'configs' / 'policy-space.toml'}", "--out=o", "--no-progress",
+            "--yes"]
+SENSITIVITY = ["sensitivity", CONFIG, f"--space={ROOT / 'configs' / 'sensitivity-space.toml'}", "--out=s",
+               "--no-progress", "--yes"]
 WHEEL = ["--speed-kmh=300"]
 OPTIONS = [
     # (argv it is added to, option, type, low, high, low open, high open): the range it must accept
@@ -288,8 +300,15 @@ OPTIONS = [
     (["bench", "--no-per-core", "--no-fleet", "--no-progress"], "--window", float, 0.0, 60.0, True, False),
     (["bench", "--no-per-core", "--no-fleet", "--no-progress"], "--repeats", int, 1, 1000, False, False),
     (["bench", "--no-per-core", "--no-fleet", "--no-progress"], "--sizes", int, 1, 2**20, False, False),
-    (["optimise", CONFIG, f"--space={ROOT / 'configs' / 'policy-space.toml'}", "--out=o"], "--trials", int, 1,
-     1000, False, False),
+    (OPTIMISE, "--trials", int, 1, 1000, False, False),
+    (OPTIMISE, "--workers", int, 1, CPUS, False, False),
+    (OPTIMISE, "--wheels", int, 1, 10_000_000, False, False),
+    (OPTIMISE, "--horizon-km", float, 10000.0, 1e8, False, False),
+    (OPTIMISE, "--threads", int, 1, CPUS, False, False),
+    (SENSITIVITY, "--workers", int, 1, CPUS, False, False),
+    (SENSITIVITY, "--wheels", int, 1, 10_000_000, False, False),
+    (["demo", "--out=d", "--no-paper", "--no-progress"], "--wheels", int, 1, 10_000_000, False, False),
+    (["demo", "--out=d", "--no-paper", "--no-progress"], "--horizon-km", float, 10000.0, 1e8, False, False),
 ]
 """Every numeric option fuzzed, with the range it must accept (anything else it must refuse)."""
 

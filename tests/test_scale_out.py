@@ -63,6 +63,17 @@ def test_a_local_cluster_is_quiet_when_the_dashboard_port_is_taken():
                 assert http.address == "127.0.0.1" and http.port != 8787
 
 
+def test_a_local_cluster_has_at_most_a_worker_per_cpu():
+    """fleetwear.optimise(..., workers=99999) once started a cluster that never came up (issue 31)."""
+    pytest.importorskip("distributed")
+    from fleetwear.errors import UserInputError
+    from fleetwear.fleet.run.distributed import connect
+    for bad in (0, -1, 1.5, True, (os.cpu_count() or 1) + 1, 99999):
+        with pytest.raises(UserInputError, match="^workers: got"):
+            with connect(workers=bad):
+                pass
+
+
 def test_shard_layout():
     layout = sh.shard_layout(16, 5)
     assert [(s.index, s.first_wheel, s.n_wheels) for s in layout] == [(0, 0, 5), (1, 5, 5), (2, 10, 5),

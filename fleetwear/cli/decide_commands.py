@@ -9,6 +9,7 @@ from pathlib import Path
 from .. import api
 from ..errors import UserInputError
 from .command import Command, add_cluster
+from .fleet_commands import MAX_ESTIMATE_H, check_estimate
 from .output import emit
 
 DEFAULT_DIR = Path("reports")
@@ -23,6 +24,8 @@ def _common(p):
     p.add_argument("--horizon-km", type=float, help="mileage of every run [km] (overrides run.horizon_km)")
     p.add_argument("--threads", type=int, help="CPU threads of the engine (overrides run.threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run even when the estimated time of all its runs is above {MAX_ESTIMATE_H:g} h")
     add_cluster(p, "trials or samples")
 
 
@@ -47,15 +50,28 @@ def _args_sensitivity(p):
 
 
 def _prepare(args, study):
+    """The config, the --out folder and the space, checked before any work: the local workers, and
+    the estimated time of all the study's fleet runs (``run``'s guard, :func:`check_estimate`)."""
+    from ..fleet.run.distributed import check_local_workers
     cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, threads=args.threads)
-    return cfg, _out(args, cfg, study)
+    out = _out(args, cfg, study)
+    check_local_workers(args.workers)
+    if study == "optimise":
+        space = api.study_space(args.space, trials=args.trials)
+        runs = space.trials
+    else:
+        from ..decide.sensitivity import runs_needed
+        space = api.study_space(args.space, samples=args.samples)
+        runs = runs_needed(space)
+    check_estimate(cfg, args, runs, "an optimisation" if study == "optimise" else "a sensitivity study")
+    return cfg, out, space
 
 
 def cmd_optimise(args):
-    cfg, out = _prepare(args, "optimise")
+    cfg, out, space = _prepare(args, "optimise")
     with contextlib.redirect_stdout(sys.stderr):
-        summary = api.optimise(cfg, args.space, out=out, workers=args.workers, scheduler=args.scheduler,
-                               trials=args.trials, progress=not args.no_progress)
+        summary = api.optimise(cfg, space, out=out, workers=args.workers, scheduler=args.scheduler,
+                               progress=not args.no_progress)
     best = summary["best"]
     text = (f"wrote {out}/: {summary['trials']} trials ({summary['method']}), {summary['feasible']} feasible; "
             + (f"best {best} at cost {summary['best_cost']:.4g}, written as {summary['best_config']}"
@@ -64,10 +80,10 @@ def cmd_optimise(args):
 
 
 def cmd_sensitivity(args):
-    cfg, out = _prepare(args, "sensitivity")
+    cfg, out, space = _prepare(args, "sensitivity")
     with contextlib.redirect_stdout(sys.stderr):
-        summary = api.sensitivity(cfg, args.space, out=out, workers=args.workers, scheduler=args.scheduler,
-                                  samples=args.samples, progress=not args.no_progress)
+        summary = api.sensitivity(cfg, space, out=out, workers=args.workers, scheduler=args.scheduler,
+                                  progress=not args.no_progress)
     lines = [f"wrote {out}/: {summary['runs']} fleet runs"]
     lines += [f"  {r['output']:28s} {r['parameter']:40s} S1 {r['S1']:+.3f} ± {r['S1_conf']:.3f}   "
               f"ST {r['ST']:+.3f} ± {r['ST_conf']:.3f}" for r in summary["indices"]]

@@ -35,7 +35,8 @@ TABLE_S_PER_WHEEL_STEP = 1e-4
 Parquet and the summary: about 40 µs measured (``make bench``, fleet section), rounded up [s]."""
 
 MAX_ESTIMATE_H = 12.0
-"""``run`` refuses a run estimated above this many hours, unless ``--yes`` [h]."""
+"""``run``, ``optimise`` and ``sensitivity`` refuse work estimated above this many hours, unless
+``--yes`` [h]."""
 
 
 def estimated_hours(cfg, workers=None) -> float:
@@ -50,6 +51,20 @@ def estimated_hours(cfg, workers=None) -> float:
     closed = closed_loop_wheel_steps(cfg) + audit_wheel_steps(cfg)
     tabled = cfg.fleet.wheels * cfg.run.n_steps if cfg.physics.growth_model != "closed-loop" else 0
     return (closed * CPU_S_PER_WHEEL_STEP + tabled * TABLE_S_PER_WHEEL_STEP) / parallel / 3600.0
+
+
+def check_estimate(cfg, args, runs: int = 1, what: str = "a run") -> None:
+    """Refuse, before any work and unless ``args.yes``, ``runs`` fleet runs of ``cfg`` estimated
+    above :data:`MAX_ESTIMATE_H` here (:func:`estimated_hours`), naming the size's options when
+    they set it, else its config keys."""
+    hours = runs * estimated_hours(cfg, args.workers)
+    if hours > MAX_ESTIMATE_H and not args.yes:
+        given = args.wheels is not None or args.horizon_km is not None     # else the config set the size
+        many = f"{runs:,} runs of " if runs > 1 else ""
+        raise UserInputError("--wheels/--horizon-km" if given else "fleet.wheels/run.horizon_km",
+                             f"{many}{cfg.fleet.wheels} wheels x {cfg.run.n_steps} steps",
+                             f"{what} of at most {MAX_ESTIMATE_H:g} h here (estimated {hours:,.0f} h at "
+                             f"{CPU_S_PER_WHEEL_STEP:g} CPU-s per wheel-step); pass --yes to run it anyway")
 
 
 def _args_run(p):
@@ -117,6 +132,7 @@ def _field_lines(fc: dict) -> list[str]:
 
 
 def cmd_run(args):
+    from ..fleet.run.distributed import check_local_workers
     from ..fleet.run.rundir import RunDir
     cfg = api.load_config(args.config, wheels=args.wheels, horizon_km=args.horizon_km, seed=args.seed,
                           threads=args.threads, shard_wheels=args.shard_wheels, audit_wheels=args.audit_wheels)
@@ -125,17 +141,8 @@ def cmd_run(args):
     out = Path(args.out) if args.out is not None else DEFAULT_REPORTS_DIR / cfg.name
     if args.resume and args.force:
         raise UserInputError("--resume", True, "either --resume or --force, not both")
-    cpus = os.cpu_count() or 1
-    if args.workers is not None and not 1 <= args.workers <= cpus:
-        raise UserInputError("--workers", args.workers, f"a number of worker processes in 1..{cpus} "
-                             "(this machine's CPUs; a bigger cluster: --scheduler)")
-    hours = estimated_hours(cfg, args.workers)
-    if hours > MAX_ESTIMATE_H and not args.yes:
-        given = args.wheels is not None or args.horizon_km is not None     # else the config set the size
-        raise UserInputError("--wheels/--horizon-km" if given else "fleet.wheels/run.horizon_km",
-                             f"{cfg.fleet.wheels} wheels x {cfg.run.n_steps} steps",
-                             f"a run of at most {MAX_ESTIMATE_H:g} h here (estimated {hours:,.0f} h at "
-                             f"{CPU_S_PER_WHEEL_STEP:g} CPU-s per wheel-step); pass --yes to run it anyway")
+    check_local_workers(args.workers)
+    check_estimate(cfg, args)
     # before any work (run_fleet checks again)
     if args.resume:
         cfg = RunDir(out).with_stored_overrides(cfg)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import threading
 import uuid
 
@@ -27,6 +28,18 @@ class ShardFailed(RunFailed):
     """A shard could not be completed on the cluster; the run directory is resumable."""
 
 
+def check_local_workers(workers) -> None:
+    """Refuse a local cluster of ``workers`` processes that is not an integer in 1..this machine's
+    CPUs (``None``: no cluster): 99,999 of them never started and never ended (issue 31)."""
+    if workers is None:
+        return
+    cpus = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, (int, float)) or int(workers) != workers \
+            or not 1 <= workers <= cpus:
+        raise UserInputError("workers", workers, f"a number of worker processes in 1..{cpus} "
+                             "(this machine's CPUs; a bigger cluster: --scheduler)")
+
+
 @contextlib.contextmanager
 def connect(workers: int | None = None, scheduler: str | None = None):
     """A Dask ``Client``: a new ``LocalCluster`` of ``workers`` single-threaded worker
@@ -36,12 +49,12 @@ def connect(workers: int | None = None, scheduler: str | None = None):
     Raises
     ------
     UserInputError
-        ``workers`` < 1, both given, dask not installed, or no scheduler at ``scheduler``.
+        ``workers`` not in 1..CPUs (:func:`check_local_workers`), both given, dask not
+        installed, or no scheduler at ``scheduler``.
     """
     if workers is not None and scheduler is not None:
         raise UserInputError("workers", workers, "either `workers` or `scheduler`, not both")
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
-        raise UserInputError("workers", workers, "a number of worker processes >= 1")
+    check_local_workers(workers)
     try:
         import dask
         from distributed import Client, LocalCluster
