@@ -10,8 +10,8 @@ Physics after Dong & Cao (2022), Machines 10(8), 608, doi:10.3390/machines100806
 from ._version import CITATION, __version__  # noqa: F401
 
 API_NAMES = ("init", "load_config", "run", "load_run", "report", "report_files", "compare", "unlike_runs",
-             "optimise", "sensitivity", "study_space", "measured_start", "validate_growth", "FleetConfig", "FleetResult",
-             "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate", "bifurcation",
+             "optimise", "sensitivity", "study_space", "measured_start", "validate_growth", "FleetConfig",
+             "FleetResult", "FleetSummary", "stability", "hopf", "simulate", "evolve", "validate", "bifurcation",
              "growth_map", "paper", "calibrate", "demo")
 """The public API, defined in :mod:`fleetwear.api`: the one list both ``__all__`` derive from."""
 

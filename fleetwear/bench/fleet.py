@@ -167,7 +167,8 @@ def fleet_life_cost(threads, wheels=LIFE_WHEELS, horizon_km=LIFE_HORIZON_KM, con
             out[name] = res
     warm = out["warm"]
     wheel_steps = int(wheels) * int(round(horizon_km / 1e4))
-    res = {"config": path.name + (", new wheels" if new_wheels else ""), "wheels": int(wheels), "horizon_km": float(horizon_km), "threads": int(threads),
+    res = {"config": path.name + (", new wheels" if new_wheels else ""), "wheels": int(wheels),
+           "horizon_km": float(horizon_km), "threads": int(threads),
            "wheel_steps": wheel_steps, **out,
            "tables_built_wheel_steps_per_second": warm.get("wheel_steps_per_second")}
     if closed_loop_s_per_wheel_step:
